@@ -1,0 +1,46 @@
+"""jaxworm: a fast, differentiable lumped model of the screw-clamping piezoelectric inchworm actuator.
+
+The model of Sun et al. (Micromachines 2022, 13, 2038) written as pure jax functions: one design is
+integrated by a fixed-step semi-implicit scheme under ``lax.scan``; batches of designs, loads and
+frequencies are ``vmap``-ed and ``jit``-compiled.
+
+Importing jaxworm turns on float64 in jax (contact interferences are fractions of a micrometre on
+positions of millimetres; gradients are checked against finite differences).
+"""
+
+from __future__ import annotations
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from .design import Design  # noqa: E402
+from .model import DIRECTIONS, Model, State, derive  # noqa: E402
+from .observables import STATUS_NAMES  # noqa: E402
+from .prototype import PROTOTYPE  # noqa: E402
+from .simulate import (  # noqa: E402
+    RunConfig,
+    TimeStepTooLarge,
+    broadcast_design,
+    evaluate,
+    operating_grid,
+    peak_over_frequency,
+)
+
+__all__ = [
+    "DIRECTIONS",
+    "PROTOTYPE",
+    "STATUS_NAMES",
+    "Design",
+    "Model",
+    "RunConfig",
+    "State",
+    "TimeStepTooLarge",
+    "broadcast_design",
+    "derive",
+    "evaluate",
+    "operating_grid",
+    "peak_over_frequency",
+]
+
+__version__ = "0.1.0"

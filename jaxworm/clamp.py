@@ -1,0 +1,91 @@
+"""The screw-nut clamp as a wedge at the thread pitch angle (paper section 3.2).
+
+Unrolling the thread at its pitch radius r turns the helix into a plane wedge of angle alpha,
+tan(alpha) = lead / (2 pi r). In the load frame (y along the actuator's motion, the load opposing
++y) every nut bears on the flank through which the screw pushes it towards -y; a nut that turns by
++theta screws itself towards -y along the screw. The flank interference, measured along the axis, is
+
+    delta = (y_nut - y_screw) + p theta,       p = lead / (2 pi)   (m/rad),
+
+so the axial flank load P(delta) puts a torque -P p on the nut: turning the nut's inertia J into
+motion along the flank is the paper's "nut mass J / r^2 on the wedge". The flank friction acts along
+the helix at the slip speed v_t = r theta' cos(alpha) - (y_nut' - y_screw') sin(alpha), with the
+flank normal load P / (cos(alpha) cos(beta)) for the thread half-angle beta (30 deg for ISO threads).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from . import friction
+
+
+def lead_per_radian(lead_m):
+    """p = lead / (2 pi) (m/rad): axial travel of the nut per radian of turn."""
+    return lead_m / (2.0 * math.pi)
+
+
+def pitch_angle(lead_m, pitch_radius_m):
+    """Wedge angle alpha (rad): tan(alpha) = lead / (2 pi r)."""
+    return jnp.arctan(lead_m / (2.0 * math.pi * pitch_radius_m))
+
+
+def flank_friction_angle(mu, flank_half_angle_rad):
+    """Friction angle (rad) of an inclined V-thread flank: tan(rho') = mu / cos(beta)."""
+    return jnp.arctan(mu / jnp.cos(flank_half_angle_rad))
+
+
+def self_locking_margin(lead_m, pitch_radius_m, mu, flank_half_angle_rad):
+    """tan(rho') - tan(alpha) (-): positive when an axial load cannot back-drive the nut."""
+    return jnp.tan(flank_friction_angle(mu, flank_half_angle_rad)) - jnp.tan(pitch_angle(lead_m, pitch_radius_m))
+
+
+def release_load(motor_torque_Nm, lead_m, pitch_radius_m, mu_thread, flank_half_angle_rad, mu_face,
+                 face_radius_m):
+    """P1 (N): the axial nut load below which the motor torque can turn the nut (paper Fig. 7).
+
+    Turning the nut towards -y under axial load P takes P r tan(rho' - alpha) at the flank
+    (the load helps, friction resists) plus P mu_face r_f at the face the nut bears on.
+    """
+    alpha = pitch_angle(lead_m, pitch_radius_m)
+    rho = flank_friction_angle(mu_thread, flank_half_angle_rad)
+    return motor_torque_Nm / (pitch_radius_m * jnp.tan(rho - alpha) + mu_face * face_radius_m)
+
+
+def flank_interference(y_nut, y_screw, theta_nut, p_m_per_rad):
+    """delta (m): axial flank interference of a nut on the screw (see module docstring)."""
+    return (y_nut - y_screw) + p_m_per_rad * theta_nut
+
+
+def flank_slip_speed(omega_nut, v_nut, v_screw, pitch_radius_m, cos_alpha, sin_alpha):
+    """v_t (m/s): slip of the nut along the helix relative to the screw."""
+    return pitch_radius_m * omega_nut * cos_alpha - (v_nut - v_screw) * sin_alpha
+
+
+def flank_forces(axial_load_N, z, v_t, dt, lugre: friction.LuGre, *, p_m_per_rad, pitch_radius_m,
+                 cos_alpha, sin_alpha, cos_beta):
+    """Forces of one threaded flank, with the bristle state advanced by one implicit step.
+
+    Returns ``(force_on_nut_N, torque_on_nut_Nm, force_on_screw_N, z_new)``: axial forces along +y
+    and the torque along +theta. The screw's torque goes to the ball splines.
+    """
+    z_new, dz = friction.bristle_update(z, v_t, dt, lugre)
+    normal = axial_load_N / (cos_alpha * cos_beta)
+    f_t = -normal * friction.friction_coefficient(z_new, dz, v_t, lugre)
+    force_nut = -axial_load_N - f_t * sin_alpha
+    torque_nut = -axial_load_N * p_m_per_rad + f_t * pitch_radius_m * cos_alpha
+    return force_nut, torque_nut, -force_nut, z_new
+
+
+def face_torque(normal_N, z, omega_nut, dt, lugre: friction.LuGre, face_radius_m):
+    """Friction torque (N m) on a nut turning on the face it bears on, and the new bristle state."""
+    v = face_radius_m * omega_nut
+    z_new, dz = friction.bristle_update(z, v, dt, lugre)
+    return -normal_N * friction.friction_coefficient(z_new, dz, v, lugre) * face_radius_m, z_new
+
+
+def annulus_friction_radius(outer_radius_m, inner_radius_m):
+    """Mean friction radius (m) of a uniformly pressed annulus: 2/3 (ro^3 - ri^3)/(ro^2 - ri^2)."""
+    return (2.0 / 3.0) * (outer_radius_m**3 - inner_radius_m**3) / (outer_radius_m**2 - inner_radius_m**2)

@@ -1,0 +1,55 @@
+"""The ``jaxworm`` command line: a thin layer over the library (parse, validate, run, write).
+
+Each sub-command lives in its own module of this package and exposes ``register(subparsers)``,
+which adds its parser and sets ``func`` to a handler taking the parsed arguments and returning an
+exit code. Errors a user can fix (bad values, unwritable paths, a step too large) are raised as
+:class:`~jaxworm.cli._common.UsageError` or ``ValueError`` and printed as one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+#: Modules that register sub-commands, in the order ``--help`` lists them.
+COMMAND_MODULES = ["run"]
+
+
+def _use_all_cores() -> None:
+    """Expose every CPU core as a jax device, before jax starts, so batches shard over them."""
+    flag = "--xla_force_host_platform_device_count"
+    if "jax" in sys.modules or flag in os.environ.get("XLA_FLAGS", ""):
+        return
+    cores = os.cpu_count() or 1
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {flag}={min(cores, 8)}").strip()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxworm",
+        description="Simulate, sweep and optimise the screw-clamping piezoelectric inchworm actuator "
+        "(Sun et al., Micromachines 2022). Loads in newtons, frequencies in hertz, speeds in mm/s.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"jaxworm.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    _use_all_cores()
+    from ._common import UsageError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, ValueError, OSError) as exc:
+        print(f"jaxworm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"jaxworm {args.command}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,114 @@
+"""Geometry derived from a design: thread dimensions, lengths, part volumes and the mass budget.
+
+Thread dimensions follow ISO 724 for a metric thread of nominal diameter d and pitch (= lead) P:
+pitch diameter d2 = d - 0.6495 P, minor diameter d3 = d - 1.2269 P, tensile stress area
+pi/4 ((d2 + d3)/2)^2. The flank area in engagement over a nut of length L is L pi d2 H1 / (P cos beta)
+per unit lead with H1 = 0.5413 P (ISO 68-1 basic overlap), i.e. 0.625 L pi d2 whatever the pitch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from . import housing, motor
+from .design import Design
+from .stack import ring_area_m2
+
+#: Axial gap (m) on each side of the stack between stack, nut and supports [est.].
+SUPPORT_GAP_M = 5e-3
+#: Radial clearance (m) of bores around the screw [est.].
+BORE_CLEARANCE_M = 0.5e-3
+#: Music-wire density (kg/m^3), handbook.
+SPRING_STEEL_DENSITY_KG_PER_M3 = 7850.0
+
+
+def pitch_diameter_m(d: Design):
+    """d2 (m), ISO 724."""
+    return d.screw_diameter_m - 0.6495 * d.thread_lead_m
+
+
+def screw_stress_area_m2(d: Design):
+    """Tensile stress area (m^2) of the feed screw, ISO 898-1."""
+    d2 = pitch_diameter_m(d)
+    d3 = d.screw_diameter_m - 1.2269 * d.thread_lead_m
+    return 0.25 * math.pi * (0.5 * (d2 + d3)) ** 2
+
+
+def flank_area_m2(d: Design):
+    """Nominal contact area A_n (m^2) of the loaded thread flanks over the nut length."""
+    return 0.625 * d.nut_length_m * math.pi * pitch_diameter_m(d)
+
+
+def tube_length_m(d: Design):
+    """Housing tube length (m): the stack plus the nuts, supports and gaps around it."""
+    return d.stack_length_m + d.tube_length_beyond_stack_m
+
+
+def screw_length_m(d: Design):
+    """Feed screw length (m): through the whole housing (210 mm for the prototype)."""
+    return tube_length_m(d) + 2.0 * d.casing_length_m
+
+
+def screw_span_m(d: Design):
+    """Screw length (m) between the two nuts' centres: stack, one nut length and two gaps."""
+    return d.stack_length_m + d.nut_length_m + 2.0 * SUPPORT_GAP_M
+
+
+def stack_area_m2(d: Design):
+    """Ceramic cross-section (m^2) of the ring stack."""
+    return ring_area_m2(d.stack_outer_diameter_m, d.stack_diameter_ratio)
+
+
+def mass_breakdown(d: Design) -> dict:
+    """Mass of every part (kg), summing to the actuator mass; each part's law is its volume."""
+    bore = d.screw_diameter_m + 2.0 * BORE_CLEARANCE_M
+    nut = d.screw_density_kg_per_m3 * 0.25 * math.pi * (d.nut_outer_diameter_m**2 - d.screw_diameter_m**2) * d.nut_length_m
+    casing_shell = housing.tube_area_m2(d.housing_outer_diameter_m, d.casing_wall_m) * d.casing_length_m
+    casing_end = 0.25 * math.pi * (d.housing_outer_diameter_m**2 - bore**2) * d.casing_wall_m
+    support = math.pi * (d.nut_support_outer_radius_m**2 - (0.5 * bore) ** 2) * d.nut_support_thickness_m
+    coupler_wire = math.pi * d.coupler_coil_diameter_m * d.coupler_turns * 0.25 * math.pi * d.coupler_wire_diameter_m**2
+    return {
+        "feed_screw": d.screw_density_kg_per_m3 * screw_stress_area_m2(d) * screw_length_m(d),
+        "clamping_nuts": 2.0 * nut,
+        "pzt_stack": d.pzt_density_kg_per_m3 * stack_area_m2(d) * d.stack_length_m,
+        "stack_cap": d.stack_cap_mass_kg,
+        "husms": 2.0 * motor.motor_mass_kg(d.stator_diameter_mm),
+        "couplers": 2.0 * SPRING_STEEL_DENSITY_KG_PER_M3 * coupler_wire,
+        "housing_tube": d.tube_density_kg_per_m3
+        * housing.tube_area_m2(d.housing_outer_diameter_m, d.tube_wall_m)
+        * tube_length_m(d),
+        "casings": 2.0 * d.casing_density_kg_per_m3 * (casing_shell + casing_end),
+        "nut_supports": 2.0 * d.nut_support_density_kg_per_m3 * support,
+        "ball_splines": 2.0 * d.ball_spline_mass_kg,
+        "misc": d.misc_mass_kg,
+    }
+
+
+def total_mass_kg(d: Design):
+    """Actuator mass (kg): the sum of :func:`mass_breakdown`."""
+    return sum(mass_breakdown(d).values())
+
+
+def nut_inertia_kgm2(d: Design):
+    """Polar moment of inertia (kg m^2) of one clamping nut, a thick ring."""
+    m = mass_breakdown(d)["clamping_nuts"] / 2.0
+    return 0.5 * m * (0.25 * d.nut_outer_diameter_m**2 + 0.25 * d.screw_diameter_m**2)
+
+
+def coupler_inertia_kgm2(d: Design):
+    """Polar moment of inertia (kg m^2) of one coupler spring, its wire on the coil radius."""
+    m = mass_breakdown(d)["couplers"] / 2.0
+    return m * (0.5 * d.coupler_coil_diameter_m) ** 2
+
+
+def rotor_inertia_kgm2(d: Design):
+    """Rotor inertia (kg m^2) of one HUSM [est.]: a share of the motor mass on 0.35 Du."""
+    du_m = 1e-3 * d.stator_diameter_mm
+    return d.husm_rotor_inertia_coefficient * motor.motor_mass_kg(d.stator_diameter_mm) * (0.35 * du_m) ** 2
+
+
+def as_float(x):
+    """A python float from a 0-d array or number (for tables)."""
+    return float(jnp.asarray(x))

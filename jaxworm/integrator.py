@@ -1,0 +1,190 @@
+"""Fixed-step semi-implicit integration of the actuator model as a pure jax function.
+
+Scheme: symplectic (semi-implicit) Euler -- velocities from the forces at the current positions,
+positions from the new velocities -- with the LuGre bristle states advanced by backward Euler inside
+the force evaluation (:mod:`jaxworm.friction`). Every contact and stick/slip switch is a ``jnp.where``,
+so one step is branch-free and ``vmap`` batches it.
+
+Each drive period has a whole number N of steps, so ``dt = 1 / (f N)``, the drive phase of a step
+is exactly i / N and the screw position is sampled at the end of every whole period; N is the
+smallest count whose step does not exceed the ``dt`` asked for. Every run of a batch takes the same
+number of steps, i.e. about the same simulated time, whatever its frequency.
+
+Step size: the scheme is stable for dt < 2 / omega_max. omega_max is bounded by Gershgorin's theorem
+on M^-1 K, omega_max^2 <= max_i 2 K_ii / m_i, with every contact at its stiffest branch and the LuGre
+bristles at the largest normal load; damping adds the bound dt < m_i / c_ii.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import model as mdl
+from . import stack
+
+#: Fraction of the critical step used by default.
+SAFETY = 0.5
+#: The load is ramped in smoothly over this many drive periods.
+RAMP_PERIODS = 1.0
+
+
+def critical_time_step(m: mdl.Model):
+    """Largest stable step (s) of the scheme for model ``m`` (see module docstring)."""
+    w = m.push
+    k_se_max = jnp.max(jnp.stack([stack.polynomial_stiffness(p, m.kse_coefficients, m.blocked_force_N)
+                                  for p in (0.0, 0.5 * m.blocked_force_N, m.blocked_force_N)]))
+    k_thr = jnp.maximum(m.thread_k1, m.thread_k2)
+    n_max = m.blocked_force_N
+    lug_t, lug_f = m.thread_lugre, m.face_lugre
+    normal_t = n_max / (m.cos_alpha * m.cos_beta)
+    k_rot = (k_thr * m.p_m_per_rad**2 + m.k_coupler + lug_f.sigma0_per_m * n_max * m.face_radius_m**2
+             + lug_t.sigma0_per_m * normal_t * m.pitch_radius_m**2)
+    c_rot = (lug_f.sigma1_s_per_m + lug_f.sigma2_s_per_m) * n_max * m.face_radius_m**2 + (
+        lug_t.sigma1_s_per_m + lug_t.sigma2_s_per_m) * normal_t * m.pitch_radius_m**2 + m.c_coupler
+    k_diag = jnp.stack([
+        m.k_mount + m.k_tube + w * (k_se_max + m.k_hold),
+        2.0 * m.k_tube,
+        m.k_tube + (1.0 - w) * (k_se_max + m.k_hold),
+        m.k_screw + k_thr,
+        m.k_screw + k_thr,
+        k_thr + m.k_face,
+        k_thr + m.k_hold,
+        k_se_max + m.k_face,
+        k_rot,
+        k_rot,
+        m.k_coupler,
+        m.k_coupler,
+    ])
+    c_spl = 0.5 * m.spline_friction_N / m.spline_speed_m_per_s
+    c_diag = jnp.stack([
+        m.c_mount + m.c_tube, 2.0 * m.c_tube, m.c_tube, m.c_screw + m.c_thread, m.c_screw + m.c_thread,
+        m.c_thread + m.c_face, m.c_thread + m.c_hold, m.c_stack + m.c_face, c_rot, c_rot,
+        m.c_coupler, m.c_coupler,
+    ])
+    mass = jnp.stack(mdl.inertias(m))
+    omega_max = jnp.sqrt(jnp.max(2.0 * k_diag / mass))
+    return jnp.minimum(2.0 / omega_max, jnp.min(mass / c_diag))
+
+
+def default_time_step(m: mdl.Model):
+    """The step (s) used when none is given: ``SAFETY`` times the critical step."""
+    return SAFETY * critical_time_step(m)
+
+
+def steps_per_period(frequency_Hz, dt_s) -> int:
+    """Whole steps per drive period so that the step does not exceed ``dt_s``."""
+    return int(math.ceil(1.0 / (float(frequency_Hz) * float(dt_s)) - 1e-9))
+
+
+def _ramp(t_over_period):
+    """Smooth 0 -> 1 load ramp over ``RAMP_PERIODS`` periods."""
+    r = jnp.clip(t_over_period / RAMP_PERIODS, 0.0, 1.0)
+    return 0.5 * (1.0 - jnp.cos(jnp.pi * r))
+
+
+def step(m: mdl.Model, s: mdl.State, *, load_N, drive, stroke_m, dt) -> mdl.State:
+    """One semi-implicit Euler step of length ``dt`` (s)."""
+    f, (z_td, z_th, z_fd, z_fh), p_stack = mdl.forces(m, s, load_N=load_N, drive=drive, stroke_m=stroke_m,
+                                                      dt=dt)
+    inv = mdl.inertias(m)
+    new_v = [getattr(s, v) + dt * fi / mi for v, fi, mi in zip(mdl.VELOCITIES, f, inv)]
+    new_y = [getattr(s, y) + dt * v for y, v in zip(mdl.POSITIONS, new_v)]
+    return mdl.State(*new_y, *new_v, z_td, z_th, z_fd, z_fh, p_stack)
+
+
+class PeriodRecord(NamedTuple):
+    """What one simulation keeps: the screw position at the last period ends and two sentinels."""
+
+    position_m: jax.Array  # load-point screw position at the last n_keep + 1 period ends, oldest first
+    periods: jax.Array  # number of whole drive periods simulated
+    min_flank_gap_m: jax.Array  # most open thread flank of either nut over the run (< 0 is a gap)
+    max_speed_m_per_s: jax.Array  # largest |screw speed| over the run, a divergence sentinel
+
+
+def output_position(m: mdl.Model, s: mdl.State):
+    """Screw position (m) at the load: driving-side mass pushing, holding-side mass pulling."""
+    return m.push * s.y_s1 + (1.0 - m.push) * s.y_s2
+
+
+def steps_in_period(frequency_Hz, dt_max_s):
+    """Whole steps per drive period (traced): the smallest count whose step is <= ``dt_max_s``."""
+    return jnp.ceil(1.0 / (frequency_Hz * dt_max_s) - 1e-9).astype(jnp.int32)
+
+
+def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps: int, n_keep: int,
+             state: mdl.State | None = None) -> tuple[PeriodRecord, mdl.State]:
+    """Run ``n_steps`` steps at ``frequency_Hz`` with a step of at most ``dt_max_s``.
+
+    The step is ``1 / (f N)`` with N whole steps per period, so the drive phase is exact and the
+    screw position is sampled at every period end; the last ``n_keep + 1`` samples are kept in a
+    ring buffer. A fixed step count for every frequency means a fixed simulated *time*, which is what
+    the start-up transient needs. Pure and written for one design: ``vmap`` it over the rest.
+    """
+    s0 = mdl.initial_state(m) if state is None else state
+    n = steps_in_period(frequency_Hz, dt_max_s)
+    dt = 1.0 / (frequency_Hz * n)
+    stroke = stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, frequency_Hz)
+    keep = n_keep + 1
+    dtype = s0.y_A.dtype
+
+    def body(carry, j):
+        s, buf, k, gap, vmax = carry
+        i = jnp.mod(j, n)
+        phase = i.astype(dtype) / n
+        load = load_N * _ramp(j.astype(dtype) / n)
+        s = step(m, s, load_N=load, drive=stack.drive_fraction(phase), stroke_m=stroke, dt=dt)
+        dd, dh = _flank_deltas(m, s)
+        gap = jnp.minimum(gap, jnp.minimum(dd, dh))
+        vmax = jnp.maximum(vmax, jnp.abs(output_position_speed(m, s)))
+        end = i == n - 1
+        buf = jnp.where(end, buf.at[jnp.mod(k, keep)].set(output_position(m, s)), buf)
+        return (s, buf, k + end.astype(jnp.int32), gap, vmax), None
+
+    init = (s0, jnp.zeros(keep, dtype), jnp.int32(0), jnp.asarray(jnp.inf, dtype), jnp.zeros((), dtype))
+    (s_end, buf, k, gap, vmax), _ = jax.lax.scan(body, init, jnp.arange(n_steps, dtype=jnp.int32))
+    order = jnp.mod(k + jnp.arange(keep), keep)  # oldest first
+    return PeriodRecord(buf[order], k, gap, vmax), s_end
+
+
+def _flank_deltas(m: mdl.Model, s: mdl.State):
+    dd = s.y_d - s.y_s1 + m.p_m_per_rad * s.th_d
+    dh = s.y_h - s.y_s2 + m.p_m_per_rad * s.th_h
+    return dd, dh
+
+
+def output_position_speed(m: mdl.Model, s: mdl.State):
+    """Screw speed (m/s) at the load point."""
+    return m.push * s.v_s1 + (1.0 - m.push) * s.v_s2
+
+
+def trajectory(m: mdl.Model, load_N, frequency_Hz, *, n_periods: int, steps_per_period: int,
+               record_every: int = 1):
+    """Full time series: the state every ``record_every`` steps over ``n_periods`` periods.
+
+    Returns ``(t, states)`` with ``states`` a :class:`~jaxworm.model.State` of arrays. For plots and
+    the reference comparison; sweeps use :func:`simulate_periods`, which keeps only period ends.
+    """
+    if steps_per_period % record_every:
+        raise ValueError("record_every must divide steps_per_period")
+    n = steps_per_period
+    dt = 1.0 / (frequency_Hz * n)
+    stroke = stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, frequency_Hz)
+    total = n_periods * n
+
+    def one(s, j):
+        phase = jnp.mod(j, n) / n
+        load = load_N * _ramp(j / n)
+        return step(m, s, load_N=load, drive=stack.drive_fraction(phase), stroke_m=stroke, dt=dt), None
+
+    def chunk(s, c):
+        js = c * record_every + jnp.arange(record_every)
+        s, _ = jax.lax.scan(one, s, js)
+        return s, s
+
+    _, states = jax.lax.scan(chunk, mdl.initial_state(m), jnp.arange(total // record_every))
+    t = (jnp.arange(total // record_every) + 1) * record_every * dt
+    return t, states

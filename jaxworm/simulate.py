@@ -1,0 +1,229 @@
+"""Batched evaluation of operating points: one jit-compiled, vmap-ed run over (design, load, frequency).
+
+Everything a sweep, a curve or an optimiser needs comes from :func:`evaluate`: it takes flat arrays of
+designs (a :class:`~jaxworm.design.Design` whose leaves have a leading batch axis), direction
+weights, loads and frequencies, runs them in fixed-size chunks (one compilation per chunk shape,
+bounded memory), spreads each chunk over every local device, and returns numpy arrays.
+
+:func:`peak_over_frequency` finds each point's best drive frequency: a coarse grid, then a finer grid
+around the coarse maximum; the paper likewise takes the peak of speed over frequency at each load as
+the actuator's speed at that load (section 4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import integrator, observables
+from .design import Design
+from .model import derive, direction_weight
+
+DEFAULT_FREQUENCIES_HZ = tuple(float(f) for f in np.arange(40.0, 301.0, 20.0))
+
+
+class TimeStepTooLarge(ValueError):
+    """The requested step exceeds the stability limit of the scheme for some design."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """How each operating point is simulated.
+
+    ``dt_s`` is the largest step allowed (s); ``None`` takes ``integrator.SAFETY`` times the critical
+    step of the stiffest design in the batch. Each run first settles for ``settle_s`` seconds (the
+    load ramp and the start-up of the motor-coupler mode, ~15 Hz, take ~0.1 s), then its speed is
+    measured over ``n_measure`` whole drive periods.
+    """
+
+    settle_s: float = 0.15
+    n_measure: int = 8
+    steady_tol: float = 0.01
+    dt_s: float | None = None
+
+    def __post_init__(self):
+        if self.n_measure < 2 or self.n_measure % 2:
+            raise ValueError("n_measure must be an even number of periods >= 2")
+        if not self.settle_s >= 0.0:
+            raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
+        if self.dt_s is not None and not self.dt_s > 0.0:
+            raise ValueError(f"the time step must be positive, got {self.dt_s}")
+
+    def n_steps(self, min_frequency_Hz: float, dt_s: float) -> int:
+        """Steps for every run of a batch: settling plus the window at its lowest frequency.
+
+        Rounded up to a multiple of 1024 so that nearby batches share one compiled kernel.
+        """
+        steps = (self.settle_s + (self.n_measure + 1.0) / min_frequency_Hz) / dt_s
+        return int(math.ceil(steps / 1024.0) * 1024)
+
+
+def broadcast_design(design: Design, n: int) -> Design:
+    """A batch of ``n`` copies of ``design`` (leaves of shape (n,))."""
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, float), (n,)), design)
+
+
+def _take(tree, idx):
+    return jax.tree_util.tree_map(lambda x: x[idx], tree)
+
+
+@jax.jit
+def _time_steps(designs: Design, push):
+    def one(d, w):
+        m = derive(d, w)
+        return integrator.critical_time_step(m)
+
+    return jax.vmap(one)(designs, push)
+
+
+def critical_time_steps(designs: Design, push) -> np.ndarray:
+    """Critical step (s) of every design in a batch."""
+    return np.asarray(_time_steps(designs, jnp.asarray(push, float)))
+
+
+@partial(jax.jit, static_argnames=("n_steps", "n_measure"))
+def _kernel(designs, push, load, freq, steady_tol, dt_max, *, n_steps, n_measure):
+    def one(d, w, f_load, f_hz):
+        m = derive(d, w)
+        rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_steps, n_keep=n_measure)
+        speed, steadiness = observables.steady_speed(rec, f_hz)
+        dt = 1.0 / (f_hz * integrator.steps_in_period(f_hz, dt_max))
+        step_ok = dt <= integrator.critical_time_step(m)
+        code = observables.status_code(rec, steadiness, step_ok, steady_tol)
+        return speed, steadiness, code, m.total_mass_kg
+
+    return jax.vmap(one)(designs, push, load, freq)
+
+
+def _validate_points(load, freq):
+    if np.any(~np.isfinite(load)) or np.any(load < 0.0):
+        raise ValueError("loads must be finite and >= 0 N")
+    if np.any(~np.isfinite(freq)) or np.any(freq <= 0.0):
+        raise ValueError("frequencies must be finite and > 0 Hz")
+
+
+def choose_time_step(designs: Design, push, config: RunConfig) -> float:
+    """The step (s) for a batch: the configured one (checked) or the default of the stiffest design."""
+    crit = float(np.min(critical_time_steps(designs, push)))
+    if config.dt_s is None:
+        return integrator.SAFETY * crit
+    if config.dt_s > crit:
+        raise TimeStepTooLarge(
+            f"time step {config.dt_s:.3g} s exceeds the stability limit {crit:.3g} s of the stiffest "
+            f"mode; use --dt {integrator.SAFETY * crit:.2g} or smaller"
+        )
+    return float(config.dt_s)
+
+
+def evaluate(designs: Design, push, load_N, frequency_Hz, config: RunConfig = RunConfig(), *,
+             chunk_size: int = 256, progress: Callable[[int, int], None] | None = None,
+             min_frequency_Hz: float | None = None) -> dict:
+    """Simulate every operating point ``i`` = (designs[i], push[i], load_N[i], frequency_Hz[i]).
+
+    Chunks hold ``chunk_size`` points (smaller batches a power of two), so a few compiled shapes
+    serve every call. ``min_frequency_Hz`` sizes the run from a lower frequency than the batch's
+    own, so that related batches (coarse and refined grids) share one compiled kernel.
+
+    Returns numpy arrays: ``speed_m_per_s``, ``power_W``, ``mass_kg``, ``power_density_W_per_kg``,
+    ``status`` (codes, see :data:`jaxworm.observables.STATUS_NAMES`), ``steadiness`` and the scalars
+    ``dt_s`` (the largest step used) and ``n_steps`` (steps per run).
+    """
+    load = np.atleast_1d(np.asarray(load_N, float))
+    freq = np.atleast_1d(np.asarray(frequency_Hz, float))
+    push = np.atleast_1d(np.asarray(push, float))
+    n = load.shape[0]
+    if freq.shape != (n,) or push.shape != (n,):
+        raise ValueError("push, load_N and frequency_Hz must be flat arrays of one length")
+    _validate_points(load, freq)
+    dt = choose_time_step(designs, push, config)
+    f_low = float(np.min(freq)) if min_frequency_Hz is None else min(float(np.min(freq)), min_frequency_Hz)
+    nsteps = config.n_steps(f_low, dt)
+
+    devices = jax.local_devices()
+    chunk = max(len(devices), min(chunk_size, 1 << max(n - 1, 0).bit_length()))
+    chunk = int(math.ceil(chunk / len(devices)) * len(devices))
+    sharding = None
+    if len(devices) > 1:
+        mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+
+    out = {k: np.empty(n) for k in ("speed_m_per_s", "steadiness", "status", "mass_kg")}
+    for start in range(0, n, chunk):
+        idx = np.arange(start, start + chunk)
+        idx = np.minimum(idx, n - 1)  # pad the last chunk with repeats: one compiled shape
+        args = (_take(designs, idx), jnp.asarray(push[idx]), jnp.asarray(load[idx]), jnp.asarray(freq[idx]))
+        if sharding is not None:
+            args = jax.device_put(args, sharding)
+        res = _kernel(*args, config.steady_tol, dt, n_steps=nsteps, n_measure=config.n_measure)
+        take = slice(0, min(chunk, n - start))
+        for key, val in zip(("speed_m_per_s", "steadiness", "status", "mass_kg"), res):
+            out[key][start:start + take.stop] = np.asarray(val)[take]
+        if progress is not None:
+            progress(min(start + chunk, n), n)
+    out["status"] = out["status"].astype(int)
+    out["power_W"] = load * out["speed_m_per_s"]
+    out["power_density_W_per_kg"] = out["power_W"] / out["mass_kg"]
+    out["dt_s"] = dt
+    out["n_steps"] = nsteps
+    return out
+
+
+def operating_grid(design: Design, loads_N, frequencies_Hz, direction: str = "push",
+                   config: RunConfig = RunConfig(), **kw) -> dict:
+    """Every (load, frequency) pair for one design; arrays come back with shape (n_loads, n_freqs)."""
+    loads = np.atleast_1d(np.asarray(loads_N, float))
+    freqs = np.atleast_1d(np.asarray(frequencies_Hz, float))
+    ll, ff = np.meshgrid(loads, freqs, indexing="ij")
+    n = ll.size
+    res = evaluate(broadcast_design(design, n), np.full(n, direction_weight(direction)), ll.ravel(), ff.ravel(),
+                   config, **kw)
+    shaped = {k: (v.reshape(ll.shape) if isinstance(v, np.ndarray) and v.shape == (n,) else v) for k, v in res.items()}
+    shaped["load_N"], shaped["frequency_Hz"] = ll, ff
+    return shaped
+
+
+def _usable(speed, status):
+    ok = (status == observables.STATUS["ok"]) | (status == observables.STATUS["not_steady"])
+    return np.where(ok & np.isfinite(speed), speed, -np.inf)
+
+
+def peak_over_frequency(designs: Design, push, load_N, frequencies_Hz=DEFAULT_FREQUENCIES_HZ,
+                        config: RunConfig = RunConfig(), *, refine_points: int = 5, **kw) -> dict:
+    """Best drive frequency and its speed for each (design, direction, load) of a batch of ``n``.
+
+    A coarse run over ``frequencies_Hz`` for every point, then ``refine_points`` frequencies spanning
+    the grid cells either side of the coarse maximum. Returns arrays of shape (n,): the keys of
+    :func:`evaluate` at the best frequency plus ``best_frequency_Hz``.
+    """
+    load = np.atleast_1d(np.asarray(load_N, float))
+    push = np.broadcast_to(np.asarray(push, float), load.shape)
+    grid = np.sort(np.asarray(frequencies_Hz, float))
+    n, g = load.size, grid.size
+    rep = np.repeat(np.arange(n), g)
+    kw.setdefault("min_frequency_Hz", float(grid[0]))
+    coarse = evaluate(_take(designs, rep), push[rep], load[rep], np.tile(grid, n), config, **kw)
+    score = _usable(coarse["speed_m_per_s"], coarse["status"]).reshape(n, g)
+    best = np.argmax(score, axis=1)
+    lo = grid[np.maximum(best - 1, 0)]
+    hi = grid[np.minimum(best + 1, g - 1)]
+    fine = np.linspace(lo, hi, refine_points, axis=1) if refine_points > 0 else grid[best][:, None]
+    rep2 = np.repeat(np.arange(n), fine.shape[1])
+    refined = evaluate(_take(designs, rep2), push[rep2], load[rep2], fine.ravel(), config, **kw)
+    cand_speed = np.concatenate([score, _usable(refined["speed_m_per_s"], refined["status"]).reshape(n, -1)], 1)
+    cand_freq = np.concatenate([np.tile(grid, (n, 1)), fine], 1)
+    pick = np.argmax(cand_speed, axis=1)
+    out = {"best_frequency_Hz": cand_freq[np.arange(n), pick]}
+    for key in ("speed_m_per_s", "steadiness", "status", "mass_kg", "power_W", "power_density_W_per_kg"):
+        both = np.concatenate([coarse[key].reshape(n, g), refined[key].reshape(n, -1)], 1)
+        out[key] = both[np.arange(n), pick]
+    # where no frequency gave a usable run, report the status of the coarse maximum of raw speed
+    none = ~np.isfinite(cand_speed[np.arange(n), pick])
+    out["status"] = np.where(none, coarse["status"].reshape(n, g)[np.arange(n), best], out["status"]).astype(int)
+    out["load_N"] = load
+    return out

@@ -1,0 +1,80 @@
+"""The piezoelectric stack with its bond layers, preload springs and load-dependent stiffness.
+
+Paper section 3.1. The bare ceramic is a force generator of blocked force F_b = u F_b / U in
+parallel with its stiffness k_s; the bond layers between discs and caps (stiffness k_i) sit in
+series with it, and the tension springs of the preload mechanism (k_t, preload P0) in parallel.
+With x the extension of the stack top from its rest position (voltage zero, no external load),
+the external load the stack delivers is
+
+    P = (k_se(P) - k_t) d0(f) u/U - k_se(P) x,      k_se = series(k_s, k_i(P0 + P)) + k_t,
+
+where d0 = F_b / k_s is the ceramic free stroke: series bond layers lower the stack's blocked force
+but not its free stroke. The bond layers stiffen as they are squeezed (Fig. 6b); the paper fits
+k_se(P) with a fifth-order polynomial, and so does :func:`stiffness_polynomial`. The free stroke falls
+linearly with drive frequency (Fig. 6c): d0(f) = d0 (1 - beta f).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+#: Degree of the paper's polynomial fit of k_se(P).
+POLY_DEGREE = 5
+_FIT_POINTS = 41
+
+
+def ring_area_m2(outer_diameter_m, diameter_ratio):
+    """Cross-section (m^2) of a ring of outer diameter D and outer/inner diameter ratio r."""
+    return 0.25 * math.pi * outer_diameter_m**2 * (1.0 - 1.0 / diameter_ratio**2)
+
+
+def bond_layer_stiffness(compression_N, k_i0_N_per_m, k_i1_per_m):
+    """k_i (N/m) of the bond layers, rising linearly with their compression (rough-contact law)."""
+    return k_i0_N_per_m + k_i1_per_m * jnp.maximum(compression_N, 0.0)
+
+
+def equivalent_stiffness(load_N, *, ceramic_N_per_m, preload_N, k_i0_N_per_m, k_i1_per_m, springs_N_per_m):
+    """k_se(P) (N/m): ceramic in series with the bond layers, in parallel with the preload springs."""
+    k_i = bond_layer_stiffness(preload_N + load_N, k_i0_N_per_m, k_i1_per_m)
+    return 1.0 / (1.0 / ceramic_N_per_m + 1.0 / k_i) + springs_N_per_m
+
+
+def stiffness_polynomial(blocked_force_N, **stiffness):
+    """Coefficients c0..c5 of k_se(P) ~ sum c_j (P / F_b)^j, least squares on 0 <= P <= F_b.
+
+    Written in the normalised load so the fit is well conditioned; done in jax so the coefficients
+    follow the design under ``grad``.
+    """
+    s = jnp.linspace(0.0, 1.0, _FIT_POINTS)
+    k = equivalent_stiffness(s * blocked_force_N, **stiffness)
+    vander = s[:, None] ** jnp.arange(POLY_DEGREE + 1)[None, :]
+    return jnp.linalg.solve(vander.T @ vander, vander.T @ k)
+
+
+def polynomial_stiffness(load_N, coefficients, blocked_force_N):
+    """Evaluate the k_se polynomial (N/m) at ``load_N``, clipped to the fitted range 0..F_b."""
+    s = jnp.clip(load_N / blocked_force_N, 0.0, 1.0)
+    acc = coefficients[POLY_DEGREE]
+    for j in range(POLY_DEGREE - 1, -1, -1):
+        acc = acc * s + coefficients[j]
+    return acc
+
+
+def free_stroke_at_frequency(free_stroke_m, slope_per_Hz, frequency_Hz):
+    """d0(f) = d0 (1 - beta f) (m), floored at zero (Fig. 6c)."""
+    return free_stroke_m * jnp.maximum(1.0 - slope_per_Hz * frequency_Hz, 0.0)
+
+
+def drive_fraction(phase):
+    """u/U at phase = t/T: the paper's sinusoidal 0..U drive, (1 - cos 2 pi phase) / 2."""
+    return 0.5 * (1.0 - jnp.cos(2.0 * jnp.pi * phase))
+
+
+def stack_load(extension_m, stroke_m, drive, k_se, springs_N_per_m):
+    """P = (k_se - k_t) d0 u/U - k_se x (N): the force the stack top exerts on what it pushes.
+
+    The ceramic path (k_se - k_t) is driven by the piezo strain; the preload springs only resist.
+    """
+    return (k_se - springs_N_per_m) * stroke_m * drive - k_se * extension_m
