@@ -49,9 +49,10 @@ def gw_height_integral(d_m, sigma_m):
     d = jnp.asarray(d_m)
     s = jnp.asarray(sigma_m)
     t_max = jnp.sqrt(jnp.maximum(_TAIL_SIGMAS * s - d, 0.5 * s))
-    t = t_max * _GL_X
+    t = t_max[..., None] * _GL_X
     y = d[..., None] + t**2
-    phi = jnp.exp(-0.5 * (y / s[..., None]) ** 2) / (math.sqrt(2.0 * math.pi) * s[..., None])
+    s_ = s[..., None]
+    phi = jnp.exp(-0.5 * (y / s_) ** 2) / (math.sqrt(2.0 * math.pi) * s_)
     return t_max * jnp.sum(_GL_W * 2.0 * t**4 * phi, axis=-1)
 
 

@@ -61,7 +61,7 @@ class Design:
     stack_preload_N: float = 300.0  # [est.] ~10% of the blocked force, usual stack preload
     preload_spring_stiffness_N_per_m: float = 1.0e6  # [est.] tension springs, soft against the stack
     bond_layer_stiffness_N_per_m: float = 1.5e8  # [est.] calibrated; k_i at zero compression
-    bond_layer_stiffening_per_m: float = 8.0e4  # [est.] calibrated; dk_i/dP (N/m per N)
+    bond_layer_stiffening_per_m: float = 2.0e4  # [est.] calibrated; dk_i/dP (N/m per N)
     stack_cap_mass_kg: float = 5e-3  # [est.] steel end cap
     stack_damping_ratio: float = 0.05  # [est.] PZT mechanical Q ~10 in a stack with bond layers
 

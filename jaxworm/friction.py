@@ -43,7 +43,11 @@ def bristle_update(z, v, dt, p: LuGre):
     Returns ``(z_new, dz_dt)``; the update is the exact minimiser of the implicit residual, since
     the equation is linear in z at fixed v.
     """
-    a = jnp.abs(v) * p.sigma0_per_m / stribeck(v, p)
+    g = stribeck(v, p)
+    # double where: a frictionless interface (g = 0, sigma0 = 0) has no relaxation and no NaN,
+    # neither in the value nor in its gradient
+    g_safe = jnp.where(g > 0.0, g, 1.0)
+    a = jnp.where(g > 0.0, jnp.abs(v) * p.sigma0_per_m / g_safe, 0.0)
     z_new = (z + dt * v) / (1.0 + dt * a)
     return z_new, (z_new - z) / dt
 

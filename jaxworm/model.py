@@ -193,6 +193,9 @@ def derive(design: Design, direction: str | float = "push") -> Model:
         t_b, d.thread_lead_m, r_m, d.thread_friction, d.thread_half_angle_rad, d.face_friction, face_r
     )
     pl = jnp.maximum(f_b, 2.0 * p1)  # PL: the stack's blocked force bounds the nut load
+    # a breakpoint below 1% of PL (a motor with almost no torque) is taken at 1%: the first branch
+    # of the bilinear law stays defined and the law tends to a single line
+    p1 = jnp.maximum(p1, 0.01 * pl)
     e_star = contact.effective_modulus(
         d.screw_youngs_modulus_Pa, d.screw_poisson_ratio, d.screw_youngs_modulus_Pa, d.screw_poisson_ratio
     )

@@ -87,16 +87,27 @@ def critical_time_steps(designs: Design, push) -> np.ndarray:
     return np.asarray(_time_steps(designs, jnp.asarray(push, float)))
 
 
+def run_point(design: Design, push, load_N, frequency_Hz, steady_tol, dt_max_s, *, n_steps: int,
+              n_measure: int):
+    """One operating point, unbatched: ``(speed_m_per_s, steadiness, status, mass_kg)``.
+
+    The body of :func:`evaluate`'s kernel, exposed so that :mod:`jaxworm.gradients` differentiates
+    exactly what is evaluated. Pure jax; the steps per period are an integer computed from
+    ``frequency_Hz`` and ``dt_max_s``, so a derivative in the frequency is taken at fixed N.
+    """
+    m = derive(design, push)
+    rec, _ = integrator.simulate(m, load_N, frequency_Hz, dt_max_s, n_steps=n_steps, n_keep=n_measure)
+    speed, steadiness = observables.steady_speed(rec, frequency_Hz)
+    dt = 1.0 / (frequency_Hz * integrator.steps_in_period(frequency_Hz, dt_max_s))
+    step_ok = dt <= integrator.critical_time_step(m)
+    code = observables.status_code(rec, steadiness, step_ok, steady_tol)
+    return speed, steadiness, code, m.total_mass_kg
+
+
 @partial(jax.jit, static_argnames=("n_steps", "n_measure"))
 def _kernel(designs, push, load, freq, steady_tol, dt_max, *, n_steps, n_measure):
     def one(d, w, f_load, f_hz):
-        m = derive(d, w)
-        rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_steps, n_keep=n_measure)
-        speed, steadiness = observables.steady_speed(rec, f_hz)
-        dt = 1.0 / (f_hz * integrator.steps_in_period(f_hz, dt_max))
-        step_ok = dt <= integrator.critical_time_step(m)
-        code = observables.status_code(rec, steadiness, step_ok, steady_tol)
-        return speed, steadiness, code, m.total_mass_kg
+        return run_point(d, w, f_load, f_hz, steady_tol, dt_max, n_steps=n_steps, n_measure=n_measure)
 
     return jax.vmap(one)(designs, push, load, freq)
 

@@ -14,7 +14,7 @@ import os
 import sys
 
 #: Modules that register sub-commands, in the order ``--help`` lists them.
-COMMAND_MODULES = ["run"]
+COMMAND_MODULES = ["run", "validate"]
 
 
 def _use_all_cores() -> None:
@@ -26,13 +26,20 @@ def _use_all_cores() -> None:
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {flag}={min(cores, 8)}").strip()
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: ``jaxworm CMD: error: ...`` and exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="jaxworm",
         description="Simulate, sweep and optimise the screw-clamping piezoelectric inchworm actuator "
         "(Sun et al., Micromachines 2022). Loads in newtons, frequencies in hertz, speeds in mm/s.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMAND_MODULES:
         importlib.import_module(f"jaxworm.cli.{name}").register(sub)

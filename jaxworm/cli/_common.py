@@ -36,9 +36,16 @@ def number_list(text: str, *, name: str = "value") -> np.ndarray:
     return values
 
 
+def _listed(text: str, name: str) -> np.ndarray:
+    try:
+        return number_list(text, name=name)
+    except UsageError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def loads_arg(text: str) -> np.ndarray:
     """``--loads``: loads in N, each >= 0."""
-    values = number_list(text, name="load")
+    values = _listed(text, "load")
     if np.any(values < 0) or not np.all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"loads must be >= 0 N, got {text!r}")
     return values
@@ -46,7 +53,7 @@ def loads_arg(text: str) -> np.ndarray:
 
 def frequencies_arg(text: str) -> np.ndarray:
     """``--frequencies``: drive frequencies in Hz, each > 0."""
-    values = number_list(text, name="frequency")
+    values = _listed(text, "frequency")
     if np.any(values <= 0) or not np.all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"frequencies must be > 0 Hz, got {text!r}")
     return values

@@ -1,0 +1,201 @@
+"""``jaxworm simulate``, ``jaxworm curve`` and ``jaxworm performance``: one design, many operating points."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ._common import (
+    Progress,
+    UsageError,
+    add_direction,
+    add_run_options,
+    frequencies_arg,
+    loads_arg,
+    nonnegative_float,
+    output_path,
+    positive_float,
+    positive_int,
+    run_config,
+)
+
+DEFAULT_FREQUENCIES = "40:300:20"
+
+
+def _add_design(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="FACTOR=VALUE",
+                        help="evaluate a modified design: a design-factor multiplier on the prototype "
+                        "(e.g. stack_length=1.2, tube_material=2A12); repeatable")
+
+
+def _design(args):
+    """The design the command evaluates: the prototype with any ``--set`` factors applied."""
+    import jaxworm
+
+    if not args.set:
+        return jaxworm.PROTOTYPE
+    try:
+        from jaxworm.factors import design_from_settings
+    except ImportError:
+        raise UsageError("--set needs the design factors (jaxworm.factors), not available") from None
+    design, _ = design_from_settings(args.set)
+    return design
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="time series of one operating point (Fig. 10a)",
+                       description="Simulate one operating point from rest and write the time series of "
+                       "screw, nuts, stack and motors to CSV, with a PNG like the paper's Fig. 10a.")
+    p.add_argument("--load", type=nonnegative_float, required=True, metavar="N", help="load magnitude in newtons")
+    p.add_argument("--frequency", type=positive_float, required=True, metavar="HZ", help="stack drive frequency in Hz")
+    add_direction(p)
+    p.add_argument("--cycles", type=positive_int, default=30, metavar="K",
+                   help="drive periods to simulate from rest (default 30)")
+    p.add_argument("--dt", type=positive_float, default=None, metavar="S",
+                   help="largest integration step in seconds (default: half the stability limit)")
+    p.add_argument("--samples-per-cycle", type=positive_int, default=200, metavar="M",
+                   help="rows written per drive period (default 200)")
+    _add_design(p)
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV file to write")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("curve", help="speed against frequency at several loads (Fig. 10c)",
+                       description="One batched run over every (load, frequency) pair; CSV and a PNG like "
+                       "the paper's Fig. 10c.")
+    p.add_argument("--loads", type=loads_arg, required=True, metavar="LIST",
+                   help="loads in N: 300,500,700 or start:stop:step (stop included)")
+    p.add_argument("--frequencies", type=frequencies_arg, required=True, metavar="LIST",
+                   help="drive frequencies in Hz: 50,100,150 or start:stop:step")
+    add_direction(p)
+    add_run_options(p)
+    _add_design(p)
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV file to write")
+    p.set_defaults(func=cmd_curve)
+
+    p = sub.add_parser("performance", help="peak speed and power against load (Fig. 10b, 10d)",
+                       description="For each load the peak of speed over frequency (coarse grid, then a "
+                       "refinement around the best), its power and power density; CSV and a PNG.")
+    p.add_argument("--loads", type=loads_arg, required=True, metavar="LIST",
+                   help="loads in N: 300,500,700 or start:stop:step (stop included)")
+    p.add_argument("--frequencies", type=frequencies_arg, default=frequencies_arg(DEFAULT_FREQUENCIES),
+                   metavar="LIST", help=f"coarse frequency grid in Hz (default {DEFAULT_FREQUENCIES})")
+    add_direction(p)
+    add_run_options(p)
+    _add_design(p)
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV file to write")
+    p.set_defaults(func=cmd_performance)
+
+
+def _lab_frame_table(design, direction, load, frequency, cycles, dt, samples):
+    """Time series in the laboratory frame (up positive), columns in um and degrees."""
+    import pandas as pd
+
+    from jaxworm import derive, integrator, stack
+    from jaxworm.simulate import TimeStepTooLarge
+
+    m = derive(design, direction)
+    crit = float(integrator.critical_time_step(m))
+    if dt is None:
+        dt = integrator.SAFETY * crit
+    elif dt > crit:
+        raise TimeStepTooLarge(f"time step {dt:.3g} s exceeds the stability limit {crit:.3g} s; "
+                               f"use --dt {integrator.SAFETY * crit:.2g} or smaller")
+    n = integrator.steps_per_period(frequency, dt)
+    every = max(1, n // samples)
+    n = every * int(np.ceil(n / every))  # a whole number of samples per period
+    t, s = integrator.trajectory(m, load, frequency, n_periods=cycles, steps_per_period=n, record_every=every)
+    sign = 1.0 if direction == "push" else -1.0  # the load frame points down when pulling
+    drive_nut, hold_nut = ("upper", "lower") if direction == "push" else ("lower", "upper")
+    screw = s.y_s1 if direction == "push" else s.y_s2
+    t = np.asarray(t)
+    cols = {
+        "time_s": t,
+        "drive_voltage_fraction": np.asarray(stack.drive_fraction(np.mod(t * frequency, 1.0))),
+        "screw_um": sign * 1e6 * np.asarray(screw),
+        f"{drive_nut}_nut_um": sign * 1e6 * np.asarray(s.y_d),
+        f"{hold_nut}_nut_um": sign * 1e6 * np.asarray(s.y_h),
+        "stack_top_um": sign * 1e6 * np.asarray(s.y_t),
+        f"{drive_nut}_nut_turn_deg": np.degrees(np.asarray(s.th_d)),
+        f"{hold_nut}_nut_turn_deg": np.degrees(np.asarray(s.th_h)),
+        f"{drive_nut}_rotor_deg": np.degrees(np.asarray(s.ph_d)),
+        f"{hold_nut}_rotor_deg": np.degrees(np.asarray(s.ph_h)),
+        "stack_load_N": np.asarray(s.stack_load_N),
+    }
+    order = ["time_s", "drive_voltage_fraction", "screw_um", "upper_nut_um", "lower_nut_um", "stack_top_um",
+             "upper_nut_turn_deg", "lower_nut_turn_deg", "upper_rotor_deg", "lower_rotor_deg", "stack_load_N"]
+    return pd.DataFrame({k: cols[k] for k in order}), 1.0 / (frequency * n)
+
+
+def cmd_simulate(args) -> int:
+    from jaxworm import plotting
+
+    design = _design(args)
+    t0 = time.perf_counter()
+    df, dt = _lab_frame_table(design, args.direction, args.load, args.frequency, args.cycles, args.dt,
+                              args.samples_per_cycle)
+    df.to_csv(args.out, index=False)
+    png = plotting.time_series(df, args.out.with_suffix(".png"),
+                               title=f"{args.direction} {args.load:g} N at {args.frequency:g} Hz")
+    rows_per_period = int(round(len(df) / args.cycles))
+    y = df["screw_um"].to_numpy()
+    k = min(8, args.cycles // 2)
+    speed = abs(y[-1] - y[-1 - k * rows_per_period]) * 1e-3 * args.frequency / k
+    print(f"{args.direction} {args.load:g} N at {args.frequency:g} Hz, dt {dt:.3g} s: "
+          f"mean speed over the last {k} periods {speed:.3f} mm/s "
+          f"({time.perf_counter() - t0:.1f} s); wrote {args.out} and {png}")
+    return 0
+
+
+def _frame(res, direction, keys):
+    import pandas as pd
+
+    from jaxworm.observables import STATUS_NAMES
+
+    n = res["load_N"].size
+    cols = {"direction": [direction] * n, "load_N": np.ravel(res["load_N"])}
+    for key in keys:
+        cols[key] = np.ravel(res[key])
+    cols["speed_mm_s"] = 1e3 * np.ravel(res["speed_m_per_s"])
+    cols["power_W"] = np.ravel(res["power_W"])
+    cols["mass_kg"] = np.ravel(res["mass_kg"])
+    cols["power_density_W_per_kg"] = np.ravel(res["power_density_W_per_kg"])
+    cols["status"] = [STATUS_NAMES[int(c)] for c in np.ravel(res["status"])]
+    return pd.DataFrame(cols)
+
+
+def cmd_curve(args) -> int:
+    from jaxworm import plotting
+    from jaxworm.simulate import operating_grid
+
+    design = _design(args)
+    t0 = time.perf_counter()
+    res = operating_grid(design, args.loads, args.frequencies, args.direction, run_config(args),
+                         progress=Progress("curve"))
+    df = _frame(res, args.direction, ["frequency_Hz"])
+    df.to_csv(args.out, index=False)
+    png = plotting.speed_frequency(df, args.out.with_suffix(".png"))
+    print(f"{len(df)} operating points in {time.perf_counter() - t0:.1f} s (dt {res['dt_s']:.3g} s); "
+          f"wrote {args.out} and {png}")
+    return 0
+
+
+def cmd_performance(args) -> int:
+    from jaxworm import broadcast_design, derive, performance, plotting
+    from jaxworm.simulate import peak_over_frequency
+
+    design = _design(args)
+    t0 = time.perf_counter()
+    loads = args.loads
+    push = derive(design, args.direction).push
+    res = peak_over_frequency(broadcast_design(design, loads.size), push, loads, args.frequencies,
+                              run_config(args), progress=Progress("performance"))
+    df = _frame(res, args.direction, ["best_frequency_Hz"])
+    df.to_csv(args.out, index=False)
+    png = plotting.performance(df, args.out.with_suffix(".png"), title=f"{args.direction}: peak over frequency")
+    summ = performance.summary(loads, res["speed_m_per_s"], res["mass_kg"][0])
+    print(f"{len(loads)} loads in {time.perf_counter() - t0:.1f} s; peak power {summ['peak_power_W']:.3f} W "
+          f"({summ['peak_power_density_W_per_kg']:.3f} W/kg) at {summ['rated_load_N']:.0f} N; "
+          f"stall load {summ['stall_load_N']:.0f} N; wrote {args.out} and {png}")
+    return 0

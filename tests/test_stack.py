@@ -1,0 +1,52 @@
+import numpy as np
+import pytest
+
+from jaxworm import geometry, housing, stack
+from jaxworm.prototype import PROTOTYPE as P
+
+
+def _stiffness_args():
+    a = geometry.stack_area_m2(P)
+    return dict(
+        ceramic_N_per_m=housing.bar_stiffness(P.pzt_youngs_modulus_Pa, a, P.stack_length_m),
+        preload_N=P.stack_preload_N,
+        k_i0_N_per_m=P.bond_layer_stiffness_N_per_m,
+        k_i1_per_m=P.bond_layer_stiffening_per_m,
+        springs_N_per_m=P.preload_spring_stiffness_N_per_m,
+    )
+
+
+def test_fifth_order_polynomial_reproduces_the_stiffening_curve():
+    fb = P.stack_blocked_stress_Pa * geometry.stack_area_m2(P)
+    kw = _stiffness_args()
+    coef = stack.stiffness_polynomial(fb, **kw)
+    assert coef.shape == (6,)
+    loads = np.linspace(0, fb, 57)
+    exact = np.asarray(stack.equivalent_stiffness(loads, **kw))
+    fit = np.asarray(stack.polynomial_stiffness(loads, coef, fb))
+    np.testing.assert_allclose(fit, exact, rtol=2e-3)
+    assert np.all(np.diff(exact) > 0)  # bond layers stiffen under load (Fig. 6b)
+
+
+def test_bond_layers_in_series_soften_the_ceramic():
+    kw = _stiffness_args()
+    k = float(stack.equivalent_stiffness(0.0, **kw))
+    assert k < kw["ceramic_N_per_m"] + kw["springs_N_per_m"]
+
+
+def test_free_stroke_falls_linearly_with_frequency():
+    f = np.array([0.0, 100.0, 200.0])
+    d = np.asarray(stack.free_stroke_at_frequency(40e-6, 1e-3, f))
+    np.testing.assert_allclose(d, 40e-6 * (1 - 1e-3 * f))
+    assert float(stack.free_stroke_at_frequency(40e-6, 1e-3, 2000.0)) == 0.0
+
+
+def test_stack_load_limits():
+    k_se, k_t, d0 = 6e7, 1e6, 35e-6
+    # blocked at rest position, full voltage: the ceramic path's blocked force
+    assert float(stack.stack_load(0.0, d0, 1.0, k_se, k_t)) == pytest.approx((k_se - k_t) * d0)
+    # unloaded extension at full voltage
+    x_free = (k_se - k_t) * d0 / k_se
+    assert float(stack.stack_load(x_free, d0, 1.0, k_se, k_t)) == pytest.approx(0.0, abs=1e-9)
+    assert float(stack.drive_fraction(0.5)) == pytest.approx(1.0)
+    assert float(stack.drive_fraction(0.0)) == pytest.approx(0.0)
