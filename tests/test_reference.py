@@ -1,0 +1,163 @@
+"""The independent SciPy reference (jaxworm.reference) against the JAX model, and ``jaxworm validate``.
+
+Tolerances, all measured with margin on the prototype:
+
+* force assembly: the reference right-hand side equals the JAX forces at random states to 1e-5
+  (relative) once the JAX bristle step shrinks to 1e-11 s and its stack load is the converged one;
+* time series: over the first four periods at push 500 N, 135 Hz the load-point screw positions agree
+  within 0.1 um (measured ~0.013 um, on a 60 um stroke), the per-period advances within 0.5% and the
+  nut positions and turns within 2% of their travel (measured < 0.9%);
+* steady mean speed on short runs (40 ms settling, 4 periods): within 1% (measured < 0.05%).
+"""
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxworm
+from jaxworm import integrator, reference, stack
+from jaxworm import model as mdl
+from jaxworm.cli import main
+from jaxworm.cli import validate as cli_validate
+from jaxworm.simulate import RunConfig
+
+SHORT_POINTS = [("push", 500.0, 135.0), ("pull", 300.0, 150.0)]
+SHORT = RunConfig(settle_s=0.04, n_measure=4)
+
+
+def _random_state(rng):
+    y = np.zeros(reference.N_STATE)
+    y[:8] = rng.normal(0.0, 3e-7, 8)
+    y[8:12] = rng.normal(0.0, 1e-3, 4) + np.array([0.0, 0.0, 0.3, 0.3])
+    y[12:20] = rng.normal(0.0, 1e-2, 8)
+    y[20:24] = rng.normal(0.0, 10.0, 4)
+    y[24:] = rng.normal(0.0, 1e-6, 4)
+    return y
+
+
+def _converged_stack_load(m, p, y, drive, stroke):
+    """The stack law P = f(k_se(P)) solved by plain substitution, many passes (contracts ~0.3)."""
+    w = p["push"]
+    x = y[7] - (w * y[0] + (1.0 - w) * y[2])
+    load = 0.0
+    for _ in range(80):
+        k = float(stack.polynomial_stiffness(load, m.kse_coefficients, m.blocked_force_N))
+        load = ((k - p["springs_N_per_m"]) * stroke * drive - k * x) / (1.0 + w * k / p["k_section"])
+    return load
+
+
+@pytest.mark.parametrize("direction", ["push", "pull"])
+def test_reference_rhs_matches_the_jax_forces_in_the_continuous_limit(prototype, direction):
+    m = jaxworm.derive(prototype, direction)
+    p = reference.model_floats(m)
+    freq, load = 120.0, 400.0
+    rhs = reference.make_rhs(p, load, freq)
+    rng = np.random.default_rng(7)
+    dt = 1e-11
+    for _ in range(4):
+        y = _random_state(rng)
+        t = 0.0123
+        dy = rhs(t, y)
+        np.testing.assert_array_equal(dy[:12], y[12:24])
+        drive = float(stack.drive_fraction(freq * t))
+        stroke = float(stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, freq))
+        p_stack = _converged_stack_load(m, p, y, drive, stroke)
+        s = mdl.State(*[jnp.asarray(v) for v in y], jnp.asarray(p_stack))
+        f, z_new, _ = mdl.forces(m, s, load_N=load * float(integrator._ramp(freq * t)), drive=drive,
+                                 stroke_m=stroke, dt=dt)
+        acc = np.array([float(fi) / float(mi) for fi, mi in zip(f, mdl.inertias(m), strict=True)])
+        np.testing.assert_allclose(dy[12:24], acc, rtol=1e-5, atol=1e-6)
+        dz = (np.array([float(z) for z in z_new]) - y[24:]) / dt
+        np.testing.assert_allclose(dy[24:], dz, rtol=1e-4, atol=1e-9)
+
+
+def test_reference_protocol_matches_jaxworm(prototype):
+    for direction in ("push", "pull"):
+        m = jaxworm.derive(prototype, direction)
+        p = reference.model_floats(m)
+        s0 = mdl.initial_state(m)
+        y0 = reference.initial_state(p)
+        for i, name in enumerate(reference.STATE_NAMES):
+            assert y0[i] == pytest.approx(float(getattr(s0, name)), abs=0.0), name
+        assert reference.free_stroke(p, 135.0) == pytest.approx(
+            float(stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, 135.0)), rel=1e-14)
+    r = np.linspace(-0.5, 1.5, 41)
+    np.testing.assert_allclose([reference.load_ramp(x) for x in r], np.asarray(integrator._ramp(r)), atol=1e-15)
+    assert reference.periods_for(0.04, 4, 135.0) == 6 + 4
+    with pytest.raises(ValueError):
+        reference.simulate_reference(p, 300.0, 100.0, n_measure=3)
+    with pytest.raises(ValueError):
+        reference.simulate_reference(p, -1.0, 100.0)
+
+
+def test_screw_time_series_agrees_over_four_periods(prototype):
+    m = jaxworm.derive(prototype, "push")
+    load, freq, periods, samples = 500.0, 135.0, 4, 50
+    n0 = integrator.steps_per_period(freq, float(integrator.default_time_step(m)))
+    n = samples * int(np.ceil(n0 / samples))  # the default step or slightly less, 50 samples a period
+    _, states = integrator.trajectory(m, load, freq, n_periods=periods, steps_per_period=n,
+                                      record_every=n // samples)
+    ref = reference.simulate_reference(m, load, freq, n_periods=periods, n_measure=2,
+                                       samples_per_period=samples)
+    assert ref.success
+    y_jax = np.asarray(states.y_s1)
+    y_ref = ref.y[reference.STATE_NAMES.index("y_s1"), 1:]
+    assert np.ptp(y_ref) > 30e-6  # the screw really moves: tens of micrometres
+    assert np.max(np.abs(y_jax - y_ref)) < 0.1e-6
+    adv_jax = np.diff(np.concatenate([[0.0], y_jax[samples - 1::samples]]))
+    adv_ref = np.diff(ref.period_end_positions_m)
+    np.testing.assert_allclose(adv_jax, adv_ref, rtol=5e-3)
+    # the nuts too, within 2% of their travel: a free nut's lift-off and landing times are where the
+    # fixed step errs most (~0.12 um of the holding nut's 14 um at the default step, ~0.03 um at a
+    # sixteenth of it; the reference itself is within 0.01 um of an rtol 1e-10 run)
+    for name in ("y_d", "y_h", "th_d", "th_h"):
+        got = np.asarray(getattr(states, name))
+        want = ref.y[reference.STATE_NAMES.index(name), 1:]
+        assert np.max(np.abs(got - want)) < 2e-2 * np.ptp(want), name
+
+
+@pytest.fixture(scope="module")
+def short_comparison():
+    return cli_validate.compare(SHORT_POINTS, SHORT)
+
+
+def test_steady_speed_agrees_on_short_runs(short_comparison):
+    res = short_comparison
+    assert res["passed"]
+    for row in res["points"]:
+        assert row["reference_success"]
+        assert row["reference_speed_mm_per_s"] > 0.5
+        assert abs(row["relative_difference"]) < 0.01, row
+    table = cli_validate.format_table(res)
+    assert "push 500 N 135 Hz" in table and "all pass" in table
+
+
+def test_validate_command_prints_json_and_exits_zero(capsys, short_comparison):
+    argv = ["validate", "--points", "push:500:135,pull:300:150", "--settle", "0.04", "--measure-periods", "4",
+            "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["passed"] and len(out["points"]) == 2
+    for got, want in zip(out["points"], short_comparison["points"], strict=True):
+        assert got["jax_speed_mm_per_s"] == pytest.approx(want["jax_speed_mm_per_s"], rel=1e-12)
+        assert got["reference_speed_mm_per_s"] == pytest.approx(want["reference_speed_mm_per_s"], rel=1e-6)
+
+
+def test_validate_exits_nonzero_when_a_point_disagrees(monkeypatch, capsys, short_comparison):
+    bad = json.loads(json.dumps(short_comparison))
+    bad["points"][0]["passed"] = False
+    bad["passed"] = False
+    monkeypatch.setattr(cli_validate, "compare", lambda *a, **k: bad)
+    assert main(["validate"]) == 1
+    assert "FAIL" in capsys.readouterr().out
+
+
+def test_validate_rejects_bad_points_and_tolerances(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["validate", "--points", "sideways:300:100"])
+    assert exc.value.code == 2
+    assert main(["validate", "--tolerance", "0.05"]) == 2
+    assert "at most 0.02" in capsys.readouterr().err
+    assert cli_validate.points_arg("push:300:100, pull:200:50") == [("push", 300.0, 100.0), ("pull", 200.0, 50.0)]
