@@ -57,10 +57,10 @@ class Design:
     stack_blocked_stress_Pa: float = _BLOCKED_FORCE_N / ring_area_m2(_STACK_OD_M, _STACK_RATIO)  # paper
     pzt_youngs_modulus_Pa: float = 30e9  # [est.] effective Y33 of a multilayer stack with electrodes
     pzt_density_kg_per_m3: float = 7600.0  # PZT-5 datasheet value
-    stack_stroke_slope_per_Hz: float = 1.2e-3  # [est.] calibrated; beta of d0(f) = d0 (1 - beta f)
+    stack_stroke_slope_per_Hz: float = 1.2e-3  # [est.] calibrated (weakly); beta, d0(f) = d0 (1 - beta f)
     stack_preload_N: float = 300.0  # [est.] ~10% of the blocked force, usual stack preload
     preload_spring_stiffness_N_per_m: float = 1.0e6  # [est.] tension springs, soft against the stack
-    bond_layer_stiffness_N_per_m: float = 1.5e8  # [est.] calibrated; k_i at zero compression
+    bond_layer_stiffness_N_per_m: float = 4.0e7  # [est.] calibrated; k_i at zero compression
     bond_layer_stiffening_per_m: float = 2.0e4  # [est.] calibrated; dk_i/dP (N/m per N)
     stack_cap_mass_kg: float = 5e-3  # [est.] steel end cap
     stack_damping_ratio: float = 0.05  # [est.] PZT mechanical Q ~10 in a stack with bond layers
@@ -89,7 +89,8 @@ class Design:
 
     # --- HUSMs and couplers -----------------------------------------------------------------------
     stator_diameter_mm: float = 42.0  # [est.] MODEL.md: 40..45 mm fits the 49 mm outer diameter
-    husm_drive_level: float = 0.1  # [est.] calibrated; operating torque / the paper's full-drive T_b(Du)
+    husm_drive_level: float = 0.45  # [est.] calibrated; operating stall torque / full-drive T_b(Du)
+    husm_speed_level: float = 0.08  # [est.] calibrated; operating free speed / full-drive n_f(Du)
     husm_rated_torque_fraction: float = 0.6  # [est.] T_rated / T_b of Fig. 8 (not printed)
     husm_rated_speed_fraction: float = 0.75  # [est.] n_rated / n_f of Fig. 8 (not printed)
     husm_rotor_inertia_coefficient: float = 0.25  # [est.] J_m = c M_u (0.35 Du)^2: rotor ring share

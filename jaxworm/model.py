@@ -181,9 +181,12 @@ def derive(design: Design, direction: str | float = "push") -> Model:
     zeta_h = d.housing_damping_ratio + 0.5 * d.tube_loss_factor
 
     # HUSM and coupler
-    # the motors run at a drive level below the full-drive capability of the paper's laws
+    # The paper's laws give a motor family's full-drive capability; in the actuator the HUSMs run at
+    # an operating point below it. A USM's free speed follows the stator's vibration amplitude (the
+    # drive voltage) while its stall torque follows the rotor preload and friction, so the two
+    # operating levels are separate [est.] parameters.
     t_b = d.husm_drive_level * motor.stall_torque_Nm(d.stator_diameter_mm)
-    w_f = motor.free_speed_rpm(d.stator_diameter_mm) * motor.RPM_TO_RAD_PER_S
+    w_f = d.husm_speed_level * motor.free_speed_rpm(d.stator_diameter_mm) * motor.RPM_TO_RAD_PER_S
     k_c = motor.coupler_stiffness_Nm_per_rad(
         d.coupler_wire_diameter_m, d.coupler_coil_diameter_m, d.coupler_turns, d.coupler_youngs_modulus_Pa
     )

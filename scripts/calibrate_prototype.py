@@ -8,10 +8,11 @@ Targets (paper sections 2 and 4, accepted bands of the project's issue tracker):
 total mass, peak speed over frequency at 500 N, load of peak power, stall load, peak frequency at
 500 N, and the per-period slip-back of the 135 Hz transient at the rated load (Fig. 10a).
 
-Calibrated parameters (all [est.] in jaxworm/design.py): ``husm_drive_level`` (the motors' operating
-torque relative to the paper's full-drive laws: it sets how fast the nuts follow, hence the peak
-frequency and the light-load speed), ``bond_layer_stiffness_N_per_m`` (the compliance that sets the
-stall load) and ``stack_stroke_slope_per_Hz`` (the fall of stroke with frequency, Fig. 6c). The search
+Calibrated parameters (all [est.] in jaxworm/design.py): ``husm_drive_level`` and ``husm_speed_level``
+(the motors' operating stall torque and free speed relative to the paper's full-drive laws: they set
+how fast the nuts follow, hence the peak frequency, the flat light-load speed and so the rated load),
+``bond_layer_stiffness_N_per_m`` (the compliance that sets the stall load) and
+``stack_stroke_slope_per_Hz`` (the fall of stroke with frequency, Fig. 6c). The search
 is one batched run over every candidate; ``--search`` prints the best values, which are then written
 into the defaults of jaxworm/design.py by hand (so the prototype stays a readable constant).
 """
@@ -29,7 +30,7 @@ import jaxworm
 from jaxworm import integrator, performance
 from jaxworm.simulate import RunConfig, broadcast_design, peak_over_frequency
 
-LOADS_N = np.arange(300.0, 1001.0, 100.0)
+LOADS_N = np.arange(200.0, 1001.0, 50.0)
 FREQUENCIES_HZ = np.arange(40.0, 301.0, 20.0)
 CONFIG = RunConfig(settle_s=0.15, n_measure=8)
 
@@ -42,10 +43,13 @@ TARGETS = {
     "slip-back per period at 135 Hz, 500 N (um)": (0.1, np.inf, None),
 }
 
+#: The last stage of the search (earlier stages, coarser and wider, settled the stroke slope at
+#: 1.2e-3 /Hz -- weakly identified between 0.3e-3 and 1.8e-3 -- and showed that a full-speed motor
+#: jacks light loads and puts peak power below 400 N).
 SEARCH = {
-    "husm_drive_level": (0.05, 0.07, 0.1),
-    "bond_layer_stiffness_N_per_m": (0.5e8, 0.7e8, 0.9e8),
-    "stack_stroke_slope_per_Hz": (0.3e-3, 0.6e-3, 0.9e-3),
+    "husm_drive_level": (0.3, 0.45, 0.6),
+    "husm_speed_level": (0.06, 0.08, 0.12),
+    "bond_layer_stiffness_N_per_m": (3e7, 4e7, 5e7),
 }
 
 

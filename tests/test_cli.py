@@ -1,0 +1,86 @@
+"""The command line as a user meets it: files written, columns, one-line errors."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from jaxworm.cli import main
+from jaxworm.cli._common import UsageError, number_list
+
+QUICK = ["--settle", "0.02", "--measure-periods", "2"]
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "jaxworm", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_number_lists_accept_both_forms():
+    assert list(number_list("300,500,700")) == [300, 500, 700]
+    assert list(number_list("0:900:300")) == [0, 300, 600, 900]
+    assert list(number_list("50:60:20")) == [50]
+    with pytest.raises(UsageError):
+        number_list("5:1:1")
+    with pytest.raises(UsageError):
+        number_list("a,b")
+
+
+def test_simulate_writes_a_time_series_and_a_figure(tmp_path):
+    out = tmp_path / "sim.csv"
+    assert main(["simulate", "--load", "500", "--frequency", "135", "--cycles", "6", "--samples-per-cycle", "50",
+                 "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert {"time_s", "screw_um", "upper_nut_um", "lower_nut_um", "stack_top_um", "drive_voltage_fraction"} <= set(df)
+    assert len(df) == 6 * 50
+    assert out.with_suffix(".png").stat().st_size > 10_000
+    assert df["screw_um"].iloc[-1] > df["screw_um"].iloc[0]  # it moves the load
+
+
+def test_curve_columns_and_batch(tmp_path):
+    out = tmp_path / "curve.csv"
+    assert main(["curve", "--loads", "300,500", "--frequencies", "100:140:40", "--direction", "pull", *QUICK,
+                 "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert list(df.columns) == ["direction", "load_N", "frequency_Hz", "speed_mm_s", "power_W", "mass_kg",
+                                "power_density_W_per_kg", "status"]
+    assert len(df) == 4 and set(df["direction"]) == {"pull"}
+    assert set(df["status"]) <= {"ok", "not_steady"}
+    assert out.with_suffix(".png").exists()
+
+
+def test_performance_columns(tmp_path):
+    out = tmp_path / "perf.csv"
+    assert main(["performance", "--loads", "300:500:200", "--frequencies", "100,140", *QUICK, "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert list(df.columns) == ["direction", "load_N", "best_frequency_Hz", "speed_mm_s", "power_W", "mass_kg",
+                                "power_density_W_per_kg", "status"]
+    assert list(df["load_N"]) == [300, 500]
+    assert (df["best_frequency_Hz"] >= 100).all() and (df["best_frequency_Hz"] <= 140).all()
+    assert out.with_suffix(".png").exists()
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["simulate", "--load", "500", "--frequency", "-3", "--out", "x.csv"], "must be > 0"),
+        (["simulate", "--load", "-1", "--frequency", "100", "--out", "x.csv"], "must be >= 0"),
+        (["curve", "--loads", "300", "--frequencies", "100", "--direction", "up", "--out", "x.csv"], "invalid choice"),
+        (["simulate", "--load", "500", "--frequency", "100", "--dt", "1e-3", "--out", "x.csv"], "stability limit"),
+        (["curve", "--loads", "300", "--frequencies", "0,100", "--out", "x.csv"], "frequencies must be > 0"),
+        (["simulate", "--load", "5", "--frequency", "100", "--out", "/proc/nope/x.csv"], "cannot"),
+    ],
+)
+def test_bad_input_gets_one_line_and_a_nonzero_exit(tmp_path, args, words):
+    args = [a if a != "x.csv" else str(tmp_path / "x.csv") for a in args]
+    r = run(*args)
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert words in lines[0] and "Traceback" not in r.stderr
+
+
+def test_help_explains_units():
+    r = run("curve", "--help")
+    assert r.returncode == 0
+    assert "Hz" in r.stdout and "N" in r.stdout and "seconds" in r.stdout

@@ -1,0 +1,115 @@
+"""Time-step convergence, determinism, step-size guard, status codes and compilation caching."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxworm
+from jaxworm import integrator, simulate
+from jaxworm.simulate import RunConfig, TimeStepTooLarge, broadcast_design, evaluate
+
+
+def _speed(design, load, freq, config, direction="push"):
+    w = 1.0 if direction == "push" else 0.0
+    res = evaluate(broadcast_design(design, 1), [w], [load], [freq], config)
+    return res
+
+
+@pytest.mark.parametrize("load, freq, direction", [(500.0, 135.0, "push"), (300.0, 150.0, "pull")])
+def test_halving_the_step_changes_steady_speed_by_less_than_one_percent(prototype, load, freq, direction):
+    m = jaxworm.derive(prototype, direction)
+    dt = float(integrator.default_time_step(m))
+    base = RunConfig(settle_s=0.08, n_measure=4, dt_s=dt)
+    v1 = _speed(prototype, load, freq, base, direction)["speed_m_per_s"][0]
+    v2 = _speed(prototype, load, freq, RunConfig(settle_s=0.08, n_measure=4, dt_s=dt / 2), direction)["speed_m_per_s"][0]
+    assert v1 > 0
+    assert abs(v2 - v1) / abs(v2) < 0.01
+
+
+def test_runs_are_deterministic(prototype, quick):
+    a = _speed(prototype, 500.0, 135.0, quick)
+    b = _speed(prototype, 500.0, 135.0, quick)
+    assert a["speed_m_per_s"][0] == b["speed_m_per_s"][0]
+
+
+def test_a_step_above_the_stability_limit_is_refused(prototype):
+    crit = float(integrator.critical_time_step(jaxworm.derive(prototype, "push")))
+    with pytest.raises(TimeStepTooLarge, match="stability limit"):
+        _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.01, n_measure=2, dt_s=1.5 * crit))
+
+
+def test_the_stability_limit_is_real(prototype):
+    """Past 2/omega_max the scheme blows up; below the default step it does not."""
+    m = jaxworm.derive(prototype, "push")
+    crit = float(integrator.critical_time_step(m))
+
+    def run(dt):
+        rec, _ = integrator.simulate(m, 500.0, 135.0, dt, n_steps=int(0.02 / dt), n_keep=2)
+        return rec
+
+    ok = run(integrator.SAFETY * crit)
+    assert np.all(np.isfinite(np.asarray(ok.position_m)))
+    assert float(ok.max_speed_m_per_s) < 0.1
+    bad = run(2.5 * crit)
+    assert not (np.all(np.isfinite(np.asarray(bad.position_m))) and float(bad.max_speed_m_per_s) < 1.0)
+
+
+def test_status_flags_a_step_too_large_under_vmap(prototype):
+    m = jaxworm.derive(prototype, "push")
+    crit = float(integrator.critical_time_step(m))
+    designs = broadcast_design(prototype, 2)
+    out = simulate._kernel(designs, jnp.ones(2), jnp.full(2, 500.0), jnp.array([135.0, 135.0]), 0.01,
+                           3.0 * crit, n_steps=2048, n_measure=2)
+    assert [jaxworm.STATUS_NAMES[int(c)] for c in out[2]] == ["diverged", "diverged"] or all(
+        jaxworm.STATUS_NAMES[int(c)] in ("step_too_large", "diverged", "nan") for c in out[2])
+
+
+def test_unsteady_runs_are_flagged(prototype):
+    res = _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.0, n_measure=4))  # still starting up
+    assert jaxworm.STATUS_NAMES[res["status"][0]] in ("not_steady", "ok")
+    assert res["steadiness"][0] > _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.1, n_measure=4))["steadiness"][0]
+
+
+def test_bad_operating_points_are_refused(prototype, quick):
+    with pytest.raises(ValueError, match="frequencies"):
+        _speed(prototype, 500.0, 0.0, quick)
+    with pytest.raises(ValueError, match="loads"):
+        _speed(prototype, -1.0, 100.0, quick)
+
+
+def test_a_second_call_does_not_recompile(prototype, quick):
+    designs = broadcast_design(prototype, 3)
+    evaluate(designs, np.ones(3), [300.0, 500.0, 700.0], [100.0, 120.0, 140.0], quick)
+    before = simulate._kernel._cache_size()
+    # other loads and frequencies (same lowest frequency, so the same run length): no new compilation
+    evaluate(designs, np.ones(3), [400.0, 600.0, 800.0], [130.0, 100.0, 145.0], quick)
+    assert simulate._kernel._cache_size() == before
+
+
+def test_vmap_batch_equals_single_runs(prototype, quick):
+    loads, freqs = np.array([300.0, 600.0]), np.array([110.0, 150.0])
+    batch = evaluate(broadcast_design(prototype, 2), np.ones(2), loads, freqs, quick)
+    for i in range(2):
+        one = evaluate(broadcast_design(prototype, 1), [1.0], loads[i:i + 1], freqs[i:i + 1], quick)
+        assert one["speed_m_per_s"][0] == pytest.approx(batch["speed_m_per_s"][i], rel=1e-12)
+
+
+def test_gradient_of_speed_matches_central_differences(prototype):
+    """d(speed)/d(stroke slope) by forward mode through the whole run, against central differences."""
+    m0 = jaxworm.derive(prototype, "push")
+    dt = float(integrator.default_time_step(m0))
+    n_steps = int(0.06 / dt)
+
+    def speed(beta):
+        m = jaxworm.derive(prototype.replace(stack_stroke_slope_per_Hz=beta), "push")
+        rec, _ = integrator.simulate(m, 500.0, 135.0, dt, n_steps=n_steps, n_keep=2)
+        return (rec.position_m[-1] - rec.position_m[0]) * 135.0 / 2
+
+    beta = prototype.stack_stroke_slope_per_Hz
+    _, tangent = jax.jvp(speed, (beta,), (1.0,))
+    h = 0.05 * beta if beta else 1e-5
+    fd = (speed(beta + h) - speed(beta - h)) / (2 * h)
+    assert np.isfinite(float(tangent))
+    assert float(tangent) < 0  # a stroke that falls faster with frequency makes the actuator slower
+    assert float(tangent) == pytest.approx(float(fd), rel=0.05)
