@@ -64,7 +64,8 @@ def stack_area_m2(d: Design):
 def mass_breakdown(d: Design) -> dict:
     """Mass of every part (kg), summing to the actuator mass; each part's law is its volume."""
     bore = d.screw_diameter_m + 2.0 * BORE_CLEARANCE_M
-    nut = d.screw_density_kg_per_m3 * 0.25 * math.pi * (d.nut_outer_diameter_m**2 - d.screw_diameter_m**2) * d.nut_length_m
+    nut_ring = 0.25 * math.pi * (d.nut_outer_diameter_m**2 - d.screw_diameter_m**2)
+    nut = d.screw_density_kg_per_m3 * nut_ring * d.nut_length_m
     casing_shell = housing.tube_area_m2(d.housing_outer_diameter_m, d.casing_wall_m) * d.casing_length_m
     casing_end = 0.25 * math.pi * (d.housing_outer_diameter_m**2 - bore**2) * d.casing_wall_m
     support = math.pi * (d.nut_support_outer_radius_m**2 - (0.5 * bore) ** 2) * d.nut_support_thickness_m

@@ -61,7 +61,8 @@ def critical_time_step(m: mdl.Model):
     ])
     c_spl = 0.5 * m.spline_friction_N / m.spline_speed_m_per_s
     c_diag = jnp.stack([
-        m.c_mount + m.c_tube, 2.0 * m.c_tube, m.c_tube, m.c_screw + m.c_thread, m.c_screw + m.c_thread,
+        m.c_mount + m.c_tube, 2.0 * m.c_tube, m.c_tube, m.c_screw + m.c_thread + c_spl,
+        m.c_screw + m.c_thread + c_spl,
         m.c_thread + m.c_face, m.c_thread + m.c_hold, m.c_stack + m.c_face, c_rot, c_rot,
         m.c_coupler, m.c_coupler,
     ])

@@ -22,7 +22,8 @@ def test_halving_the_step_changes_steady_speed_by_less_than_one_percent(prototyp
     dt = float(integrator.default_time_step(m))
     base = RunConfig(settle_s=0.08, n_measure=4, dt_s=dt)
     v1 = _speed(prototype, load, freq, base, direction)["speed_m_per_s"][0]
-    v2 = _speed(prototype, load, freq, RunConfig(settle_s=0.08, n_measure=4, dt_s=dt / 2), direction)["speed_m_per_s"][0]
+    half = RunConfig(settle_s=0.08, n_measure=4, dt_s=dt / 2)
+    v2 = _speed(prototype, load, freq, half, direction)["speed_m_per_s"][0]
     assert v1 > 0
     assert abs(v2 - v1) / abs(v2) < 0.01
 
