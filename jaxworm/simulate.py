@@ -37,12 +37,13 @@ class RunConfig:
     """How each operating point is simulated.
 
     ``dt_s`` is the largest step allowed (s); ``None`` takes ``integrator.SAFETY`` times the critical
-    step of the stiffest design in the batch. Each run first settles for ``settle_s`` seconds (the
-    load ramp and the start-up of the motor-coupler mode, ~15 Hz, take ~0.1 s), then its speed is
-    measured over ``n_measure`` whole drive periods.
+    step of the stiffest design in the batch. Each run first settles for ``settle_s`` seconds, then its
+    speed is measured over ``n_measure`` whole drive periods. The slowest part of the start-up is the
+    HUSM rotor lagging on its coupler (a first-order lag, dT/domega over k_c, ~0.1 s for the
+    prototype's slow-running motors): 0.4 s leaves under 1% of it at the prototype's operating points.
     """
 
-    settle_s: float = 0.15
+    settle_s: float = 0.4
     n_measure: int = 8
     steady_tol: float = 0.01
     dt_s: float | None = None

@@ -22,7 +22,7 @@ from .simulate import RunConfig, peak_over_frequency
 #: Loads (N) of the check: 50 N apart around rated and stall loads.
 LOADS_N = np.r_[200.0, 300.0, 400.0, np.arange(450.0, 901.0, 50.0), 1000.0]
 FREQUENCIES_HZ = np.arange(40.0, 301.0, 20.0)
-CONFIG = RunConfig(settle_s=0.15, n_measure=8)
+CONFIG = RunConfig()
 
 TARGETS = {
     "total mass (kg)": (0.82 * 0.98, 0.82 * 1.02, 0.82),

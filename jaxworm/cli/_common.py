@@ -114,8 +114,8 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="largest integration step in seconds (default: half the stability limit "
                         "of the stiffest mode, about 1.7e-6 s for the prototype); a step above the "
                         "limit is refused")
-    parser.add_argument("--settle", type=nonnegative_float, default=0.15, metavar="S",
-                        help="simulated seconds of settling before speed is measured (default 0.15)")
+    parser.add_argument("--settle", type=nonnegative_float, default=0.4, metavar="S",
+                        help="simulated seconds of settling before speed is measured (default 0.4)")
     parser.add_argument("--measure-periods", type=positive_int, default=8, metavar="K",
                         help="even number of drive periods over which steady speed is measured (default 8)")
 
