@@ -84,3 +84,14 @@ def test_help_explains_units():
     r = run("curve", "--help")
     assert r.returncode == 0
     assert "Hz" in r.stdout and "N" in r.stdout and "seconds" in r.stdout
+
+
+def test_set_evaluates_a_modified_design(tmp_path):
+    base, mod = tmp_path / "base.csv", tmp_path / "mod.csv"
+    common = ["performance", "--loads", "300", "--frequencies", "120", *QUICK]
+    assert main([*common, "--out", str(base)]) == 0
+    assert main([*common, "--set", "tube_material=2A12", "--out", str(mod)]) == 0
+    m0, m1 = pd.read_csv(base)["mass_kg"][0], pd.read_csv(mod)["mass_kg"][0]
+    assert m1 < m0  # an aluminium tube is lighter
+    r = run(*common, "--set", "no_such_factor=2", "--out", str(mod))
+    assert r.returncode == 2 and "unknown design factor" in r.stderr
