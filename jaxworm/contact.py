@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -71,21 +72,23 @@ def gw_load(d_m, *, sigma_m, asperity_radius_m, asperity_density_per_m2, area_m2
 def gw_separation(load_N, sigma_m, **gw):
     """Mean-plane separation (m) at which :func:`gw_load` equals ``load_N``.
 
-    Newton's method on log P(d), which is smooth and nearly linear in d; a fixed number of
-    iterations keeps it differentiable (the gradient flows through the converged iterate).
+    Newton's method on log P(d), which is smooth and nearly linear in d. A fixed number of
+    iterations in a ``fori_loop`` keeps it differentiable (the gradient flows through the converged
+    iterate) and keeps the compiled graph small.
     """
     log_target = jnp.log(load_N)
-    d = jnp.zeros_like(jnp.asarray(load_N, dtype=float)) + sigma_m
+    d0 = jnp.zeros_like(jnp.asarray(load_N, dtype=float)) + sigma_m
 
     def log_load(dd):
         return jnp.log(gw_load(dd, sigma_m=sigma_m, **gw))
 
-    for _ in range(40):
+    def newton(_, d):
         f = log_load(d) - log_target
         h = 1e-3 * sigma_m
         slope = (log_load(d + h) - log_load(d - h)) / (2.0 * h)
-        d = d - jnp.clip(f / slope, -2.0 * sigma_m, 2.0 * sigma_m)
-    return d
+        return d - jnp.clip(f / slope, -2.0 * sigma_m, 2.0 * sigma_m)
+
+    return jax.lax.fori_loop(0, 40, newton, d0)
 
 
 def bilinear_from_gw(p1_N, pl_N, sigma_m, **gw):
