@@ -202,6 +202,34 @@ def feasible(design: Design):
     return jnp.asarray(ok)
 
 
+def input_problems(factors: Mapping | None = None, material: str | None = None) -> list[str]:
+    """Problems that make a set of factors unreadable: unknown names, non-numbers, unknown material.
+
+    Values out of their physical range are not reported here (see :func:`check_factors`): in a
+    batched sweep those designs get a status instead of stopping the sweep.
+    """
+    problems: list[str] = []
+    factors = dict(factors or {})
+    if "tube_material" in factors:
+        mat = factors.pop("tube_material")
+        if material is not None and mat != material:
+            problems.append(f"tube_material given twice: {mat!r} and {material!r}")
+        material = mat
+    for name in sorted(set(factors) - set(CONTINUOUS_FACTORS)):
+        problems.append(f"unknown design factor {name!r}; known factors: {', '.join(FACTOR_NAMES)}")
+    for name in [n for n in CONTINUOUS_FACTORS if n in factors]:
+        try:
+            xi = np.asarray(factors[name], dtype=float)
+        except (TypeError, ValueError):
+            problems.append(f"{name} must be a number, got {factors[name]!r}")
+            continue
+        if not np.all(np.isfinite(xi)):
+            problems.append(f"{name} must be a finite number, got {_show(xi)}")
+    if material is not None and material not in MATERIALS:
+        problems.append(f"unknown tube material {material!r}; known materials: {', '.join(MATERIAL_NAMES)}")
+    return problems
+
+
 def check_factors(factors: Mapping[str, float] | None = None, material: str | None = None, *,
                   base: Design | None = None) -> list[str]:
     """Problems with a set of design factors (empty when every one is usable), as readable messages.
@@ -212,29 +240,14 @@ def check_factors(factors: Mapping[str, float] | None = None, material: str | No
     """
     from .prototype import PROTOTYPE
 
-    problems: list[str] = []
-    factors = dict(factors or {})
-    if "tube_material" in factors:
-        mat = factors.pop("tube_material")
-        if material is not None and mat != material:
-            problems.append(f"tube_material given twice: {mat!r} and {material!r}")
-        material = mat
-    for name in sorted(set(factors) - set(CONTINUOUS_FACTORS)):
-        problems.append(f"unknown design factor {name!r}; known factors: {', '.join(FACTOR_NAMES)}")
-    clean = {}
-    for name in [n for n in CONTINUOUS_FACTORS if n in factors]:
-        try:
-            xi = np.asarray(factors[name], dtype=float)
-        except (TypeError, ValueError):
-            problems.append(f"{name} must be a number, got {factors[name]!r}")
-            continue
-        if not np.all(np.isfinite(xi)) or np.any(xi <= 0.0):
-            problems.append(f"{name} must be a finite factor > 0, got {_show(xi)}")
-            continue
-        clean[name] = xi
-    if material is not None and material not in MATERIALS:
-        problems.append(f"unknown tube material {material!r}; known materials: {', '.join(MATERIAL_NAMES)}")
-        material = None
+    problems = input_problems(factors, material)
+    if problems:
+        return problems
+    factors, material = _split(factors, material)
+    clean = {name: np.asarray(factors[name], dtype=float) for name in CONTINUOUS_FACTORS if name in factors}
+    for name, xi in clean.items():
+        if np.any(xi <= 0.0):
+            problems.append(f"{name} must be a factor > 0, got {_show(xi)}")
     if problems:
         return problems
     design = apply_factors(PROTOTYPE if base is None else base, clean, material)
@@ -336,6 +349,7 @@ __all__ = [
     "design_from_settings",
     "factor_base_value",
     "feasible",
+    "input_problems",
     "parse_setting",
     "require_feasible",
 ]

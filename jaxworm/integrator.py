@@ -116,7 +116,7 @@ def steps_in_period(frequency_Hz, dt_max_s):
     return jnp.ceil(1.0 / (frequency_Hz * dt_max_s) - 1e-9).astype(jnp.int32)
 
 
-def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps: int, n_keep: int,
+def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps, n_keep: int,
              state: mdl.State | None = None) -> tuple[PeriodRecord, mdl.State]:
     """Run ``n_steps`` steps at ``frequency_Hz`` with a step of at most ``dt_max_s``.
 
@@ -124,6 +124,10 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps: int, n_ke
     screw position is sampled at every period end; the last ``n_keep + 1`` samples are kept in a
     ring buffer. A fixed step count for every frequency means a fixed simulated *time*, which is what
     the start-up transient needs. Pure and written for one design: ``vmap`` it over the rest.
+
+    ``n_steps`` is a python int (a ``lax.scan``, differentiable in reverse mode) or a traced integer
+    (a ``lax.fori_loop`` of the same steps, forward only): one compiled kernel then serves any run
+    length, and under ``vmap`` every design may run its own number of steps.
     """
     s0 = mdl.initial_state(m) if state is None else state
     n = steps_in_period(frequency_Hz, dt_max_s)
@@ -132,9 +136,14 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps: int, n_ke
     keep = n_keep + 1
     dtype = s0.y_A.dtype
 
+    slots = jnp.arange(keep, dtype=jnp.int32)
+
+    # The step index within the period (i) and the ring-buffer slot are carried counters, not
+    # ``j mod n`` and ``k mod keep``: under vmap both moduli are per-design integer divisions, which
+    # x86 does not vectorise, and a per-design dynamic index turns the buffer write into a scatter.
+    # Counters and a one-hot select give the same values with neither.
     def body(carry, j):
-        s, buf, k, gap, vmax = carry
-        i = jnp.mod(j, n)
+        s, buf, i, slot, k, gap, vmax = carry
         phase = i.astype(dtype) / n
         load = load_N * _ramp(j.astype(dtype) / n)
         s = step(m, s, load_N=load, drive=stack.drive_fraction(phase), stroke_m=stroke, dt=dt)
@@ -142,11 +151,18 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps: int, n_ke
         gap = jnp.minimum(gap, jnp.minimum(dd, dh))
         vmax = jnp.maximum(vmax, jnp.abs(output_position_speed(m, s)))
         end = i == n - 1
-        buf = jnp.where(end, buf.at[jnp.mod(k, keep)].set(output_position(m, s)), buf)
-        return (s, buf, k + end.astype(jnp.int32), gap, vmax), None
+        buf = jnp.where(end & (slots == slot), output_position(m, s), buf)
+        i = jnp.where(end, 0, i + 1)
+        slot = jnp.where(end, jnp.where(slot == keep - 1, 0, slot + 1), slot)
+        return (s, buf, i, slot, k + end.astype(jnp.int32), gap, vmax), None
 
-    init = (s0, jnp.zeros(keep, dtype), jnp.int32(0), jnp.asarray(jnp.inf, dtype), jnp.zeros((), dtype))
-    (s_end, buf, k, gap, vmax), _ = jax.lax.scan(body, init, jnp.arange(n_steps, dtype=jnp.int32))
+    zero = jnp.int32(0)
+    init = (s0, jnp.zeros(keep, dtype), zero, zero, zero, jnp.asarray(jnp.inf, dtype), jnp.zeros((), dtype))
+    if isinstance(n_steps, int):
+        (s_end, buf, _, _, k, gap, vmax), _ = jax.lax.scan(body, init, jnp.arange(n_steps, dtype=jnp.int32))
+    else:
+        (s_end, buf, _, _, k, gap, vmax) = jax.lax.fori_loop(
+            jnp.int32(0), jnp.asarray(n_steps, jnp.int32), lambda j, c: body(c, j)[0], init)
     order = jnp.mod(k + jnp.arange(keep), keep)  # oldest first
     return PeriodRecord(buf[order], k, gap, vmax), s_end
 

@@ -1,0 +1,642 @@
+"""Batched design-space sweeps: the peak speed over frequency of many (design, load) points.
+
+A sweep is a list of :class:`Case` (a set of design factors, :mod:`jaxworm.factors`) crossed with
+loads and a direction. Every point's speed is the peak over drive frequency, as in the paper
+(section 4): a coarse frequency grid, then ``refine_points`` frequencies inside the grid cells either
+side of the coarse maximum. Both stages run through :func:`jaxworm.simulate.evaluate`, jit-compiled
+and vmap-ed over (design, load, frequency).
+
+How the work is laid out:
+
+* one time step for the whole sweep (``SAFETY`` times the critical step of its stiffest feasible
+  design) and one run length (the settling time plus the window at the grid's lowest frequency), so
+  every kernel call has the same static step count and shape: one compilation serves every chunk;
+* the points are cut into chunks of ``chunk_points`` points; each chunk does its coarse grid and its
+  refinement in kernel calls of exactly ``batch`` runs (``chunk_points`` times the grid size and
+  times ``refine_points`` are best multiples of ``batch``), so memory stays bounded;
+* chunks go to ``workers`` processes, each pinned to one core with one jax device (see
+  :class:`WorkerPool` for why processes rather than devices of one process);
+* every finished chunk is written to a store folder as it completes; run again with the same
+  inputs, a sweep takes the finished chunks from there and computes only the rest
+  (:class:`ChunkStore`), so a killed sweep loses at most the chunks in flight.
+
+Infeasible designs (:func:`jaxworm.factors.feasible`) are not simulated: their rows carry the status
+``infeasible`` and NaN results.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import time
+from collections.abc import Callable, Sequence
+from functools import partial
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import factors as fct
+from . import integrator, observables
+from .design import Design
+from .model import derive, direction_weight
+from .simulate import RunConfig, critical_time_steps
+
+#: Status names of a sweep row: the simulation's codes plus ``infeasible`` (never simulated).
+STATUS_NAMES = observables.STATUS_NAMES + ("infeasible",)
+STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}
+
+#: Coarse frequency grid (Hz) of the sweeps: geometric (~1.25 x per step), because the speed peak
+#: of a design is about as wide as a fixed fraction of its frequency. It spans the best frequencies
+#: of every design in the paper's factor ranges (80..200 Hz for the prototype at 300..700 N).
+DEFAULT_GRID_HZ = (50.0, 63.0, 79.0, 100.0, 125.0, 157.0, 198.0, 250.0)
+#: Frequencies added between the coarse maximum and each neighbour (half on each side).
+DEFAULT_REFINE_POINTS = 4
+#: Run settings of sweeps: 0.1 s of settling and 4 periods of measurement give the peak speeds of
+#: the default RunConfig (0.15 s, 8 periods) to ~0.1 % on the prototype (benchmarks/bench_study.py
+#: checks it on the extremes of every factor) at half the simulated time.
+SWEEP_CONFIG = RunConfig(settle_s=0.1, n_measure=4)
+#: Runs per kernel call; per core, 128..256 designs keep the state in cache (PERF_NOTES).
+DEFAULT_BATCH = 128
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One design of a sweep: factors on the base design and a tube material (None = the base's)."""
+
+    factors: tuple[tuple[str, float], ...] = ()
+    material: str | None = None
+    label: str = ""  # the swept factor's name, for tables
+    value: float | str = 1.0  # the swept factor's value, for tables
+
+    @staticmethod
+    def of(factors: dict | None = None, material: str | None = None, label: str = "", value=1.0) -> Case:
+        items = tuple(sorted((k, float(v)) for k, v in (factors or {}).items() if float(v) != 1.0))
+        return Case(items, material, label, value)
+
+    def key(self) -> tuple:
+        """What makes two cases the same design (labels aside)."""
+        return (self.factors, self.material or fct.DEFAULT_MATERIAL)
+
+
+def one_factor_cases(factor: str, values: Sequence, fixed: dict | None = None,
+                     material: str | None = None) -> list[Case]:
+    """Cases that vary ``factor`` over ``values`` with every other factor held (at ``fixed``)."""
+    fixed = dict(fixed or {})
+    cases = []
+    for v in values:
+        if factor == "tube_material":
+            cases.append(Case.of(fixed, str(v), factor, str(v)))
+        else:
+            cases.append(Case.of({**fixed, factor: float(v)}, material, factor, float(v)))
+    return cases
+
+
+# --- designs ---------------------------------------------------------------------------------------
+
+def case_designs(cases: Sequence[Case], base: Design | None = None) -> Design:
+    """A batch of designs (leaves of shape (len(cases),)), one per case."""
+    from .prototype import PROTOTYPE
+
+    base = PROTOTYPE if base is None else base
+    n = len(cases)
+    leaves = {f.name: np.full(n, float(getattr(base, f.name))) for f in dataclasses.fields(Design)}
+    for i, case in enumerate(cases):
+        d = fct.apply_factors(base, dict(case.factors), case.material)
+        for f in dataclasses.fields(Design):
+            leaves[f.name][i] = float(getattr(d, f.name))
+    return Design(**leaves)
+
+
+def _take(tree, idx):
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], tree)
+
+
+def _design_leaves(d: Design) -> dict:
+    return {f.name: np.asarray(getattr(d, f.name), float) for f in dataclasses.fields(Design)}
+
+
+def _fingerprint(obj) -> str:
+    h = hashlib.sha256()
+
+    def feed(x):
+        if isinstance(x, dict):
+            for k in sorted(x):
+                h.update(str(k).encode())
+                feed(x[k])
+        elif isinstance(x, (list, tuple)):
+            h.update(b"[")
+            for v in x:
+                feed(v)
+            h.update(b"]")
+        elif isinstance(x, np.ndarray):
+            h.update(str(x.dtype).encode() + str(x.shape).encode())
+            h.update(np.ascontiguousarray(x).tobytes())
+        else:
+            h.update(repr(x).encode())
+
+    feed(obj)
+    return h.hexdigest()[:20]
+
+
+# --- batched runs, each at its own time step ----------------------------------------------------
+
+@partial(jax.jit, static_argnames=("n_measure",))
+def _own_step_kernel(designs, push, load, freq, steady_tol, run_s, dt_cap, *, n_measure):
+    def one(d, w, f_load, f_hz):
+        m = derive(d, w)
+        crit = integrator.critical_time_step(m)
+        dt_max = jnp.minimum(integrator.SAFETY * crit, dt_cap)
+        n_steps = jnp.ceil(run_s / dt_max).astype(jnp.int32)
+        rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_steps, n_keep=n_measure)
+        speed, steadiness = observables.steady_speed(rec, f_hz)
+        dt = 1.0 / (f_hz * integrator.steps_in_period(f_hz, dt_max))
+        code = observables.status_code(rec, steadiness, dt <= crit, steady_tol)
+        return speed, steadiness, code, m.total_mass_kg, n_steps
+
+    return jax.vmap(one)(designs, push, load, freq)
+
+
+def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunConfig = SWEEP_CONFIG, *,
+                      min_frequency_Hz: float | None = None, batch: int = DEFAULT_BATCH) -> dict:
+    """Like :func:`jaxworm.simulate.evaluate`, but every run takes its own design's time step.
+
+    Each run uses ``SAFETY`` times its own critical step (capped at ``config.dt_s`` if given) and
+    runs for the same simulated time, ``config.settle_s`` plus ``n_measure + 1`` periods at
+    ``min_frequency_Hz`` (default: the batch's lowest frequency). A run's result therefore depends
+    on its own design only, not on the stiffest design it happens to be batched with, and soft
+    designs are not slowed down by stiff ones. The step count is a traced value, so one compiled
+    kernel (per ``batch`` size and ``n_measure``) serves any design, frequency and run length; every
+    call runs in kernel calls of exactly ``batch`` runs (the last one padded), spread over the local
+    devices. Returns numpy arrays as ``evaluate`` does, plus ``n_steps`` per run.
+    """
+    load = np.atleast_1d(np.asarray(load_N, float))
+    freq = np.atleast_1d(np.asarray(frequency_Hz, float))
+    push = np.atleast_1d(np.asarray(push, float))
+    n = load.shape[0]
+    if freq.shape != (n,) or push.shape != (n,):
+        raise ValueError("push, load_N and frequency_Hz must be flat arrays of one length")
+    if np.any(~np.isfinite(load)) or np.any(load < 0.0):
+        raise ValueError("loads must be finite and >= 0 N")
+    if np.any(~np.isfinite(freq)) or np.any(freq <= 0.0):
+        raise ValueError("frequencies must be finite and > 0 Hz")
+    f_low = float(np.min(freq)) if min_frequency_Hz is None else min(float(np.min(freq)), min_frequency_Hz)
+    run_s = config.settle_s + (config.n_measure + 1.0) / f_low
+    dt_cap = float("inf") if config.dt_s is None else float(config.dt_s)
+    devices = jax.local_devices()
+    chunk = int(math.ceil(batch / len(devices)) * len(devices))
+    sharding = None
+    if len(devices) > 1:
+        mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps")
+    out = {k: np.empty(n) for k in keys}
+    for start in range(0, n, chunk):
+        idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad with repeats: one shape
+        args = (_take(designs, idx), push[idx], load[idx], freq[idx])
+        args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
+        res = _own_step_kernel(*args, config.steady_tol, run_s, dt_cap, n_measure=config.n_measure)
+        take = min(chunk, n - start)
+        for key, val in zip(keys, res, strict=True):
+            out[key][start:start + take] = np.asarray(val)[:take]
+    out["status"] = out["status"].astype(int)
+    out["n_steps"] = out["n_steps"].astype(np.int64)
+    out["power_W"] = load * out["speed_m_per_s"]
+    out["power_density_W_per_kg"] = out["power_W"] / out["mass_kg"]
+    return out
+
+
+# --- the peak over frequency of one chunk ----------------------------------------------------------
+
+def refine_frequencies(grid, best_index, refine_points: int) -> np.ndarray:
+    """``refine_points`` new frequencies in the grid cells either side of each coarse maximum.
+
+    Shape (n, refine_points): ``refine_points // 2`` evenly inside each neighbouring cell (the rest
+    in the cell on the right); at an end of the grid all of them go into its one neighbouring cell.
+    None coincides with a grid point, so the refinement adds information at every point it runs.
+    """
+    grid = np.asarray(grid, float)
+    b = np.asarray(best_index)
+    g = grid.size
+    if refine_points <= 0 or g < 2:
+        return np.empty((b.size, 0))
+    left_n = refine_points // 2
+    right_n = refine_points - left_n
+    out = np.empty((b.size, refine_points))
+    for row, i in enumerate(b):
+        if i == 0:
+            lo, hi = grid[0], grid[1]
+            out[row] = lo + (hi - lo) * np.arange(1, refine_points + 1) / (refine_points + 1)
+        elif i == g - 1:
+            lo, hi = grid[-2], grid[-1]
+            out[row] = lo + (hi - lo) * np.arange(1, refine_points + 1) / (refine_points + 1)
+        else:
+            f = grid[i]
+            left = f - (f - grid[i - 1]) * np.arange(left_n, 0, -1) / (left_n + 1)
+            right = f + (grid[i + 1] - f) * np.arange(1, right_n + 1) / (right_n + 1)
+            out[row] = np.concatenate([left, right])
+    return out
+
+
+def _usable(speed, status):
+    ok = (status == observables.STATUS["ok"]) | (status == observables.STATUS["not_steady"])
+    return np.where(ok & np.isfinite(speed), speed, -np.inf)
+
+
+def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
+               refine_points: int = DEFAULT_REFINE_POINTS, batch: int = DEFAULT_BATCH) -> dict:
+    """Peak speed over frequency for ``n`` points (designs[i], push[i], load_N[i]).
+
+    Every run lasts ``config.settle_s`` plus ``n_measure + 1`` periods at the grid's lowest
+    frequency, at its own design's step (:func:`evaluate_own_step`). Returns arrays of shape (n,):
+    ``best_frequency_Hz``, ``speed_m_per_s``, ``mass_kg``, ``steadiness``, ``status`` and
+    ``steps`` (integration steps simulated for the point, all frequencies together).
+    """
+    grid = np.sort(np.asarray(grid, float))
+    load = np.asarray(load_N, float)
+    push = np.asarray(push, float)
+    n, g = load.size, grid.size
+    kw = dict(min_frequency_Hz=float(grid[0]), batch=batch)
+    rep = np.repeat(np.arange(n), g)
+    coarse = evaluate_own_step(_take(designs, rep), push[rep], load[rep], np.tile(grid, n), config, **kw)
+    score = _usable(coarse["speed_m_per_s"], coarse["status"]).reshape(n, g)
+    best = np.argmax(score, axis=1)
+    fine = refine_frequencies(grid, best, refine_points)
+    cand_speed, cand_freq = score, np.tile(grid, (n, 1))
+    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps")
+    cand = {k: coarse[k].reshape(n, g) for k in keys}
+    if fine.shape[1]:
+        rep2 = np.repeat(np.arange(n), fine.shape[1])
+        refined = evaluate_own_step(_take(designs, rep2), push[rep2], load[rep2], fine.ravel(), config, **kw)
+        cand_speed = np.concatenate([score, _usable(refined["speed_m_per_s"], refined["status"]).reshape(n, -1)], 1)
+        cand_freq = np.concatenate([cand_freq, fine], 1)
+        cand = {k: np.concatenate([cand[k], refined[k].reshape(n, -1)], 1) for k in keys}
+    pick = np.argmax(cand_speed, axis=1)
+    rows = np.arange(n)
+    out = {"best_frequency_Hz": cand_freq[rows, pick]}
+    out.update({k: cand[k][rows, pick] for k in keys[:-1]})
+    out["steps"] = cand["n_steps"].sum(axis=1)
+    none = ~np.isfinite(cand_speed[rows, pick])
+    if np.any(none):
+        # no frequency gave a usable run: report the worst status seen and no speed
+        worst = cand["status"].max(axis=1)
+        out["status"] = np.where(none, worst, out["status"])
+        out["speed_m_per_s"] = np.where(none, np.nan, out["speed_m_per_s"])
+        out["best_frequency_Hz"] = np.where(none, np.nan, out["best_frequency_Hz"])
+    out["status"] = out["status"].astype(int)
+    return out
+
+
+# --- worker processes ------------------------------------------------------------------------------
+
+def available_cores() -> list[int]:
+    """The cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return sorted(os.sched_getaffinity(0))
+    return list(range(os.cpu_count() or 1))
+
+
+def _worker_init(core_queue, warm: tuple | None) -> None:
+    core = core_queue.get()
+    if core is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {core})
+    # one device per worker: the parent may have asked for one device per core
+    flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = flags.strip()
+    import jaxworm  # noqa: F401  (float64 on, before anything is traced)
+
+    if warm is not None:  # compile the kernel now, while the parent prepares the sweep
+        n_measure, batch, direction = warm
+        from .prototype import PROTOTYPE
+        from .simulate import broadcast_design
+
+        cfg = RunConfig(settle_s=0.0, n_measure=n_measure)
+        evaluate_own_step(broadcast_design(PROTOTYPE, 1), [direction], [0.0], [2000.0], cfg, batch=batch)
+
+
+def _worker_task(task: dict) -> tuple[int, dict, float]:
+    t0 = time.perf_counter()
+    designs = Design(**task["designs"])
+    cfg = RunConfig(**task["config"])
+    res = peak_chunk(designs, task["push"], task["load"], task["grid"], cfg,
+                     refine_points=task["refine_points"], batch=task["batch"])
+    return task["index"], res, time.perf_counter() - t0
+
+
+class WorkerPool:
+    """Processes that each run chunks on one pinned core with one jax device.
+
+    Why processes: XLA's CPU runtime runs the ~45 small fusions of one integration step as separate
+    tasks and hands independent ones to other threads of its pool. For a step of a few microseconds
+    the hand-off between cores costs more than it saves: one process left free on two cores ran at
+    about half the speed of the same process pinned to one core (PERF measurements in
+    ``benchmarks/bench_study.py``), and two jax devices in one process share that pool and contend in
+    the same way. One pinned process per core runs each step on one core, with nothing to contend
+    for, so two cores give about twice the throughput of one.
+    """
+
+    def __init__(self, workers: int, warm: tuple | None = None):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        cores = available_cores()
+        self.size = max(1, min(workers, len(cores)))
+        queue = ctx.Queue()
+        for i in range(self.size):
+            queue.put(cores[i % len(cores)] if len(cores) > 1 else None)
+        self._pool = ctx.Pool(self.size, initializer=_worker_init, initargs=(queue, warm))
+
+    def imap(self, tasks):
+        return self._pool.imap_unordered(_worker_task, tasks)
+
+    def close(self):
+        self._pool.terminate()
+        self._pool.join()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# --- resumable chunk store -------------------------------------------------------------------------
+
+class ChunkStore:
+    """Finished chunks of one sweep, one ``.npz`` file each, under a folder.
+
+    The folder holds a manifest with the sweep's fingerprint (every input that changes its results);
+    a store with another fingerprint is from another sweep and is cleared. Files are written to a
+    temporary name and renamed, so a chunk is either complete on disk or absent.
+    """
+
+    MANIFEST = "manifest.json"
+
+    def __init__(self, folder: str | Path, fingerprint: str, n_chunks: int):
+        self.folder = Path(folder)
+        self.fingerprint = fingerprint
+        self.n_chunks = n_chunks
+        self.folder.mkdir(parents=True, exist_ok=True)
+        manifest = self.folder / self.MANIFEST
+        old = None
+        if manifest.exists():
+            try:
+                old = json.loads(manifest.read_text()).get("fingerprint")
+            except (OSError, ValueError):
+                old = None
+        if old != fingerprint:
+            for f in self.folder.glob("chunk_*.npz"):
+                f.unlink()
+            tmp = manifest.with_suffix(".tmp")
+            tmp.write_text(json.dumps({"fingerprint": fingerprint, "n_chunks": n_chunks}))
+            os.replace(tmp, manifest)
+        self.resumed = sorted(self.done())
+
+    def _path(self, i: int) -> Path:
+        return self.folder / f"chunk_{i:05d}.npz"
+
+    def done(self) -> set[int]:
+        out = set()
+        for f in self.folder.glob("chunk_*.npz"):
+            try:
+                out.add(int(f.stem.split("_")[1]))
+            except ValueError:
+                continue
+        return {i for i in out if i < self.n_chunks}
+
+    def save(self, i: int, result: dict) -> None:
+        tmp = self.folder / f".chunk_{i:05d}.{os.getpid()}.tmp.npz"
+        np.savez(tmp, **result)
+        os.replace(tmp, self._path(i))
+
+    def load(self, i: int) -> dict:
+        with np.load(self._path(i)) as z:
+            return {k: z[k] for k in z.files}
+
+    def remove(self) -> None:
+        for f in self.folder.glob("*"):
+            if f.is_file():
+                f.unlink()
+        try:
+            self.folder.rmdir()
+        except OSError:
+            pass
+
+
+# --- the sweep -------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class SweepResult:
+    """Results of a sweep, one entry per (case, load) point, cases outer and loads inner."""
+
+    cases: list[Case]
+    loads_N: np.ndarray
+    direction: str
+    best_frequency_Hz: np.ndarray
+    speed_m_per_s: np.ndarray
+    mass_kg: np.ndarray
+    status: np.ndarray  # codes into STATUS_NAMES
+    steadiness: np.ndarray
+    info: dict
+
+    @property
+    def power_W(self):
+        return self.point_loads * self.speed_m_per_s
+
+    @property
+    def power_density_W_per_kg(self):
+        return self.power_W / self.mass_kg
+
+    @property
+    def point_loads(self):
+        return np.tile(self.loads_N, len(self.cases))
+
+    def rows(self) -> list[dict]:
+        """One dict per point with the columns of the sweep CSV (speed in mm/s, status a name)."""
+        out = []
+        nl = self.loads_N.size
+        pw, pd = self.power_W, self.power_density_W_per_kg
+        for i, case in enumerate(self.cases):
+            for j, load in enumerate(self.loads_N):
+                k = i * nl + j
+                out.append({
+                    "factor": case.label,
+                    "factor_value": case.value,
+                    "direction": self.direction,
+                    "load_N": float(load),
+                    "best_frequency_Hz": float(self.best_frequency_Hz[k]),
+                    "speed_mm_s": float(1e3 * self.speed_m_per_s[k]),
+                    "power_W": float(pw[k]),
+                    "mass_kg": float(self.mass_kg[k]),
+                    "power_density_W_per_kg": float(pd[k]),
+                    "status": STATUS_NAMES[int(self.status[k])],
+                })
+        return out
+
+
+CSV_COLUMNS = ("factor", "factor_value", "direction", "load_N", "best_frequency_Hz", "speed_mm_s", "power_W",
+               "mass_kg", "power_density_W_per_kg", "status")
+
+
+def run_sweep(cases: Sequence[Case], loads_N, direction: str = "push", *, grid=DEFAULT_GRID_HZ,
+              refine_points: int = DEFAULT_REFINE_POINTS, config: RunConfig = SWEEP_CONFIG,
+              base: Design | None = None, chunk_points: int = 32, batch: int = DEFAULT_BATCH,
+              workers: int = 1, store: str | Path | None = None, keep_store: bool = False,
+              progress: Callable[[int, int], None] | None = None,
+              stop_after: int | None = None) -> SweepResult:
+    """Peak speed over frequency of every (case, load) point; see the module docstring.
+
+    ``workers`` > 1 runs chunks in that many pinned processes; 1 runs them here. ``store`` (a folder)
+    keeps finished chunks so that a killed sweep resumes; it is removed when the sweep completes
+    unless ``keep_store``. ``stop_after`` stops (raising ``KeyboardInterrupt``) once that many chunks
+    have been computed in this call, as an interruption would.
+    """
+    from .prototype import PROTOTYPE
+
+    t_start = time.perf_counter()
+    base = PROTOTYPE if base is None else base
+    cases = list(cases)
+    loads = np.atleast_1d(np.asarray(loads_N, float))
+    if loads.size == 0 or np.any(~np.isfinite(loads)) or np.any(loads < 0):
+        raise ValueError("loads must be finite numbers >= 0 N")
+    w = direction_weight(direction)
+    grid = np.sort(np.asarray(grid, float))
+    if grid.size < 2 or np.any(grid <= 0) or np.any(~np.isfinite(grid)):
+        raise ValueError("the frequency grid needs at least two frequencies > 0 Hz")
+    if refine_points < 0:
+        raise ValueError("refine_points must be >= 0")
+    for case in cases:
+        problems = fct.input_problems(dict(case.factors), case.material)
+        if problems:
+            raise ValueError(f"{case.label}={case.value}: " + "; ".join(problems))
+
+    pool = None
+    if workers > 1:  # start the workers first: they import jax and compile while we prepare
+        pool = WorkerPool(workers, warm=(config.n_measure, batch, w))
+    try:
+        return _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_points, batch, pool,
+                    store, keep_store, progress, stop_after, t_start)
+    finally:
+        if pool is not None:
+            pool.close()
+
+
+def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_points, batch, pool, store,
+         keep_store, progress, stop_after, t_start) -> SweepResult:
+    # unique designs, then (design, load) points
+    unique: dict[tuple, int] = {}
+    case_to_design = [unique.setdefault(case.key(), len(unique)) for case in cases]
+    uniq_cases: list = [None] * len(unique)
+    for case, di in zip(cases, case_to_design, strict=True):
+        uniq_cases[di] = uniq_cases[di] or case
+    designs = case_designs(uniq_cases, base)
+    ok_design = np.asarray(fct.feasible(jax.tree_util.tree_map(jnp.asarray, designs)), bool)
+    nd, nl = len(uniq_cases), loads.size
+    pd_design = np.repeat(np.arange(nd), nl)
+    pd_load = np.tile(loads, nd)
+
+    # points in order of their designs' critical steps, stiffest first: a chunk's run lasts as long as
+    # its stiffest design's, so similar designs share chunks, and the longest chunks start first
+    feas = np.flatnonzero(ok_design)
+    crit = np.full(nd, np.nan)
+    if feas.size:
+        crit[feas] = critical_time_steps(_take(designs, feas), np.full(feas.size, w))
+    key = np.round(crit[pd_design] / np.nanmax(crit), 4) if feas.size else np.zeros(nd * nl)
+    run_idx = np.array([i for i in np.lexsort((np.arange(nd * nl), key)) if ok_design[pd_design[i]]], int)
+
+    chunk_points = max(1, int(chunk_points))
+    n_chunks = int(math.ceil(run_idx.size / chunk_points))
+    fp = _fingerprint({
+        "designs": _design_leaves(_take(designs, pd_design[run_idx])), "load": pd_load[run_idx], "push": w,
+        "grid": grid, "refine": refine_points, "config": dataclasses.asdict(config),
+        "chunk_points": chunk_points, "batch": batch, "version": 2,
+    })
+
+    def chunk_idx(i):
+        idx = run_idx[i * chunk_points:(i + 1) * chunk_points]
+        return np.concatenate([idx, np.full(chunk_points - idx.size, idx[-1])])  # pad: one shape
+
+    def task(i):
+        idx = chunk_idx(i)
+        return {
+            "index": i, "designs": _design_leaves(_take(designs, pd_design[idx])), "push": np.full(idx.size, w),
+            "load": pd_load[idx], "grid": grid, "config": dataclasses.asdict(config),
+            "refine_points": refine_points, "batch": batch,
+        }
+
+    chunk_store = ChunkStore(store, fp, n_chunks) if store is not None else None
+    results: dict[int, dict] = {}
+    if chunk_store is not None:
+        for i in chunk_store.resumed:
+            results[i] = chunk_store.load(i)
+    todo = [i for i in range(n_chunks) if i not in results]
+    computed = 0
+    chunk_seconds = []
+    steps_done = 0
+
+    def finish(i, res, secs):
+        nonlocal computed, steps_done
+        res = {k: np.asarray(v) for k, v in res.items()}
+        if chunk_store is not None:
+            chunk_store.save(i, res)
+        results[i] = res
+        computed += 1
+        steps_done += int(np.sum(res["steps"][:min(chunk_points, run_idx.size - i * chunk_points)]))
+        chunk_seconds.append(secs)
+        if progress is not None:
+            progress(len(results), n_chunks)
+        if stop_after is not None and computed >= stop_after and len(results) < n_chunks:
+            raise KeyboardInterrupt(f"stopped after {computed} chunks")
+
+    if progress is not None and n_chunks:
+        progress(len(results), n_chunks)
+    t_compute = time.perf_counter()
+    if todo and pool is not None:
+        for i, res, secs in pool.imap(task(i) for i in todo):
+            finish(i, res, secs)
+    else:
+        for i in todo:
+            t0 = time.perf_counter()
+            t = task(i)
+            res = peak_chunk(Design(**t["designs"]), t["push"], t["load"], grid, config,
+                             refine_points=refine_points, batch=batch)
+            finish(i, res, time.perf_counter() - t0)
+    t_end = time.perf_counter()
+
+    n_pts = nd * nl
+    out = {
+        "best_frequency_Hz": np.full(n_pts, np.nan), "speed_m_per_s": np.full(n_pts, np.nan),
+        "steadiness": np.full(n_pts, np.nan), "status": np.full(n_pts, STATUS["infeasible"]),
+    }
+    for i in range(n_chunks):
+        idx = run_idx[i * chunk_points:(i + 1) * chunk_points]
+        for k in out:
+            out[k][idx] = results[i][k][:idx.size]
+    mass = np.where(ok_design, np.asarray(_masses(designs)), np.nan)[pd_design]
+    if chunk_store is not None and not keep_store:
+        chunk_store.remove()
+
+    # back from unique designs to the cases asked for
+    sel = (np.asarray(case_to_design)[:, None] * nl + np.arange(nl)[None, :]).ravel()
+    info = {
+        "n_chunks": n_chunks, "chunks_resumed": len(results) - computed, "chunks_computed": computed,
+        "workers": pool.size if (pool is not None and todo) else 1, "points": int(run_idx.size),
+        "designs": int(nd), "feasible_designs": int(feas.size),
+        "runs_per_point": int(grid.size + refine_points), "simulated_steps": steps_done,
+        "min_dt_s": float(integrator.SAFETY * np.nanmin(crit)) if feas.size else float("nan"),
+        "max_dt_s": float(integrator.SAFETY * np.nanmax(crit)) if feas.size else float("nan"),
+        "compute_s": t_end - t_compute, "wall_s": t_end - t_start, "chunk_seconds": chunk_seconds,
+    }
+    return SweepResult(cases, loads, direction, out["best_frequency_Hz"][sel], out["speed_m_per_s"][sel],
+                       mass[sel], out["status"][sel].astype(int), out["steadiness"][sel], info)
+
+
+def _masses(designs: Design):
+    from .geometry import total_mass_kg
+
+    return total_mass_kg(jax.tree_util.tree_map(jnp.asarray, designs))
