@@ -77,6 +77,8 @@ _VEL_SCALE_M_PER_S = 2.0 * np.pi * 100.0 * 1e-6
 _LOAD_SCALE_N = 100.0
 
 METHODS = ("fd", "pathwise")
+#: The library's default run (a module-level instance: RunConfig is frozen).
+DEFAULT_CONFIG = RunConfig()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -135,7 +137,7 @@ def _values_kernel(base, theta, push, load, dt_max, steady_tol, *, to_design, n_
 
 
 def plain_values(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_steps: int,
-                 config: RunConfig = RunConfig(), dt_max_s=None, chunk_size: int = 64) -> dict:
+                 config: RunConfig = DEFAULT_CONFIG, dt_max_s=None, chunk_size: int = 64) -> dict:
     """Speed, mass, power density and status at parameter vectors (plain, undifferentiated runs).
 
     ``base`` is a batch of ``n`` designs, ``theta`` (n, k+1) with the frequency last. ``dt_max_s``
@@ -151,7 +153,7 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, dt_s: float, n
     out = {key: np.empty(n) for key in keys}
     for start in range(0, n, chunk_size):
         idx = np.minimum(np.arange(start, start + chunk_size), n - 1)
-        res = _values_kernel(jax.tree_util.tree_map(lambda x: jnp.asarray(x)[idx], base), jnp.asarray(theta[idx]),
+        res = _values_kernel(_take(base, idx), jnp.asarray(theta[idx]),
                              jnp.asarray(push[idx]), jnp.asarray(load[idx]), jnp.asarray(dtm[idx]),
                              config.steady_tol, to_design=to_design, n_steps=n_steps, n_measure=config.n_measure)
         take = min(chunk_size, n - start)
@@ -162,12 +164,16 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, dt_s: float, n
     return out
 
 
+def _take(tree, idx):
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[idx], tree)
+
+
 def _usable(status):
     return status <= observables.STATUS["not_steady"]
 
 
 def central_differences(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_steps: int,
-                        rel_step=DEFAULT_REL_STEP, config: RunConfig = RunConfig(), columns=None,
+                        rel_step=DEFAULT_REL_STEP, config: RunConfig = DEFAULT_CONFIG, columns=None,
                         chunk_size: int = 64) -> dict:
     """Central differences of speed, mass and power density in the columns of ``theta``.
 
@@ -333,7 +339,7 @@ def _pathwise_kernel(base, theta, push, load, dt_max, probe, steady_tol, *, to_d
 
 
 def pathwise(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_steps: int,
-             config: RunConfig = RunConfig(), segment: int = DEFAULT_SEGMENT, chunk_size: int = 4) -> dict:
+             config: RunConfig = DEFAULT_CONFIG, segment: int = DEFAULT_SEGMENT, chunk_size: int = 4) -> dict:
     """Forward-mode derivatives of the run in every column of ``theta`` (see the module docstring).
 
     Returns the centre values, ``d_speed``, ``d_mass`` (n, k+1) and ``growth_per_period`` (n,).
@@ -348,7 +354,7 @@ def pathwise(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_ste
     parts = []
     for start in range(0, n, chunk_size):
         idx = np.minimum(np.arange(start, start + chunk_size), n - 1)
-        res = _pathwise_kernel(jax.tree_util.tree_map(lambda x: jnp.asarray(x)[idx], base), jnp.asarray(theta[idx]),
+        res = _pathwise_kernel(_take(base, idx), jnp.asarray(theta[idx]),
                                jnp.asarray(push[idx]), jnp.asarray(load[idx]), dt_s, probe, config.steady_tol,
                                to_design=to_design, n_steps=n_steps, n_measure=config.n_measure, segment=segment)
         take = min(chunk_size, n - start)
@@ -357,7 +363,8 @@ def pathwise(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_ste
     out["status"] = out["status"].astype(int)
     v, m = out["speed_m_per_s"], out["mass_kg"]
     out["power_density_W_per_kg"] = load * v / m
-    out["d_power_density"] = load[:, None] * (out["d_speed"] * m[:, None] - v[:, None] * out["d_mass"]) / m[:, None] ** 2
+    dv, dm = out["d_speed"], out["d_mass"]
+    out["d_power_density"] = load[:, None] * (dv * m[:, None] - v[:, None] * dm) / m[:, None] ** 2
     out["d_ok"] = np.isfinite(out["d_speed"]) & (out["growth_per_period"] < CHAOTIC_GROWTH_PER_PERIOD)[:, None]
     return out
 
@@ -366,7 +373,7 @@ def pathwise(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_ste
 # public API
 
 
-def sensitivities(base: Design, theta, push, load_N, *, to_design, config: RunConfig = RunConfig(),
+def sensitivities(base: Design, theta, push, load_N, *, to_design, config: RunConfig = DEFAULT_CONFIG,
                   method: str = "fd", rel_step=DEFAULT_REL_STEP, dt_s: float | None = None,
                   min_frequency_Hz: float | None = None, **kw) -> dict:
     """Speed, power, power density and their derivatives in ``theta`` at a batch of ``n`` points.
@@ -423,7 +430,7 @@ def _base_batch(base: Design | None, n: int) -> Design:
 
 def factor_gradients(load_N, frequency_Hz, factors: dict | None = None, *, material: str | None = None,
                      base: Design | None = None, direction: str = "push", names=CONTINUOUS_FACTORS,
-                     config: RunConfig = RunConfig(), **kw) -> dict:
+                     config: RunConfig = DEFAULT_CONFIG, **kw) -> dict:
     """Derivatives in the design factors ``names`` and the frequency at ``n`` points.
 
     ``load_N`` and ``frequency_Hz`` are (n,) arrays or scalars; ``factors`` maps factor names to (n,)
@@ -449,7 +456,7 @@ def factor_gradients(load_N, frequency_Hz, factors: dict | None = None, *, mater
 
 
 def field_gradients(designs: Design | None, load_N, frequency_Hz, *, fields=ALL_FIELDS, direction: str = "push",
-                    config: RunConfig = RunConfig(), **kw) -> dict:
+                    config: RunConfig = DEFAULT_CONFIG, **kw) -> dict:
     """Derivatives in Design fields (d/d field, in the field's unit) and the frequency at ``n`` points.
 
     ``designs`` is one design (the prototype when None) or a batch of ``n``.
@@ -470,7 +477,7 @@ def field_gradients(designs: Design | None, load_N, frequency_Hz, *, fields=ALL_
 
 
 def peak_gradients(load_N, factors: dict | None = None, *, material: str | None = None, base: Design | None = None,
-                   direction: str = "push", names=CONTINUOUS_FACTORS, config: RunConfig = RunConfig(),
+                   direction: str = "push", names=CONTINUOUS_FACTORS, config: RunConfig = DEFAULT_CONFIG,
                    frequencies_Hz=None, **kw) -> dict:
     """Peak power density over frequency at each load and its gradient in the design factors.
 
