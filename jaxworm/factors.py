@@ -263,6 +263,31 @@ def check_factors(factors: Mapping[str, float] | None = None, material: str | No
     return problems
 
 
+def fit_notes(factors: Mapping | None = None, material: str | None = None, *, base: Design | None = None) -> list[str]:
+    """Geometric conflicts of a design that the model does not resolve (notes, not errors).
+
+    A factor resizes only the parts named in this module's docstring; the paper's study does the
+    same and goes beyond these fits (e.g. a 1.5 x screw in the prototype's stack, a 1.5 x stator in a
+    49 mm housing). These notes say where a design would need other parts resized too.
+    """
+    from .prototype import PROTOTYPE
+
+    d = apply_factors(PROTOTYPE if base is None else base, factors, material)
+    notes = []
+    screw = float(d.screw_diameter_m) * 1e3
+    bore = float(d.stack_outer_diameter_m / d.stack_diameter_ratio) * 1e3
+    if screw + 2e3 * geometry.BORE_CLEARANCE_M > bore:
+        notes.append(f"the feed screw ({screw:.1f} mm) does not pass the stack bore ({bore:.1f} mm)")
+    coil_in = float(d.coupler_coil_diameter_m - d.coupler_wire_diameter_m) * 1e3
+    if coil_in < screw:
+        notes.append(f"the coupler coil bore ({coil_in:.1f} mm) is smaller than the screw ({screw:.1f} mm)")
+    casing_in = float(d.housing_outer_diameter_m - 2.0 * d.casing_wall_m) * 1e3
+    if float(d.stator_diameter_mm) > casing_in:
+        notes.append(f"the HUSM stator ({float(d.stator_diameter_mm):.1f} mm) does not fit the casing bore "
+                     f"({casing_in:.1f} mm)")
+    return notes
+
+
 def _show(x) -> str:
     x = np.ravel(np.asarray(x, dtype=float))
     if x.size == 1:
@@ -349,6 +374,7 @@ __all__ = [
     "design_from_settings",
     "factor_base_value",
     "feasible",
+    "fit_notes",
     "input_problems",
     "parse_setting",
     "require_feasible",

@@ -549,7 +549,11 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
     key = np.round(crit[pd_design] / np.nanmax(crit), 4) if feas.size else np.zeros(nd * nl)
     run_idx = np.array([i for i in np.lexsort((np.arange(nd * nl), key)) if ok_design[pd_design[i]]], int)
 
-    chunk_points = max(1, int(chunk_points))
+    # a small sweep gets small chunks and kernel calls (it pays for its own compilation anyway)
+    chunk_points = max(1, min(int(chunk_points), run_idx.size))
+    runs = chunk_points * max(grid.size, refine_points)
+    if runs < batch:
+        batch = 1 << max(runs - 1, 0).bit_length()
     n_chunks = int(math.ceil(run_idx.size / chunk_points))
     fp = _fingerprint({
         "designs": _design_leaves(_take(designs, pd_design[run_idx])), "load": pd_load[run_idx], "push": w,

@@ -1,0 +1,311 @@
+"""``jaxworm sweep``, ``jaxworm study`` and ``jaxworm sensitivity``: batched design-space runs.
+
+``sweep`` runs one TOML sweep definition (``sweeps/*.toml``) and writes its CSV and figure;
+``study`` runs the paper's nine figures in one batched run; ``sensitivity`` samples all continuous
+factors together and writes Sobol indices of power density at each load. Long runs keep finished
+chunks on disk and resume from them when run again with the same arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+
+from ._common import Progress, UsageError, nonnegative_float, output_path, positive_int
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=positive_int, default=None, metavar="K",
+                   help="worker processes, each pinned to one core (default: every core this process may use)")
+    p.add_argument("--chunk-points", type=positive_int, default=32, metavar="P",
+                   help="(design, load) points per chunk, the unit of work and of resuming (default 32)")
+    p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
+                   help="simulated seconds of settling before speed is measured (default: the spec's, "
+                   "else the sweep default)")
+    p.add_argument("--measure-periods", type=positive_int, default=None, metavar="K",
+                   help="even number of drive periods over which speed is measured")
+    p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
+
+
+def _config(args, spec_config=None):
+    from jaxworm.sweep import SWEEP_CONFIG
+
+    cfg = spec_config or SWEEP_CONFIG
+    changes = {}
+    if args.settle is not None:
+        changes["settle_s"] = args.settle
+    if args.measure_periods is not None:
+        if args.measure_periods % 2 or args.measure_periods < 2:
+            raise UsageError("--measure-periods must be an even number >= 2")
+        changes["n_measure"] = args.measure_periods
+    return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def _workers(args) -> int:
+    from jaxworm.sweep import available_cores
+
+    return args.workers if args.workers is not None else len(available_cores())
+
+
+def write_csv(rows: list[dict], path: Path) -> Path:
+    """Rows of a sweep as CSV (numbers with 6 significant digits, NaN as empty)."""
+    from jaxworm.sweep import CSV_COLUMNS
+
+    def fmt(v):
+        if isinstance(v, float):
+            return "" if math.isnan(v) else f"{v:.6g}"
+        return v
+
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(CSV_COLUMNS))
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: fmt(row[k]) for k in CSV_COLUMNS})
+    tmp.replace(path)
+    return path
+
+
+def _frame(rows):
+    import pandas as pd
+
+    from jaxworm.sweep import CSV_COLUMNS
+
+    return pd.DataFrame(rows, columns=list(CSV_COLUMNS))
+
+
+def _load_spec(path):
+    from jaxworm.sweep_spec import load_spec
+
+    return load_spec(path)
+
+
+def _warn_geometry(specs) -> None:
+    """Print the geometric conflicts a spec's designs run into (not errors: the paper ignores them)."""
+    from jaxworm import factors as fct
+
+    for spec in specs:
+        notes = set()
+        for case in spec.cases():
+            for note in fct.fit_notes(dict(case.factors), case.material):
+                notes.add(note)
+        for note in sorted(notes):
+            print(f"note ({spec.name}): {note}", file=sys.stderr)
+
+
+def cmd_sweep(args) -> int:
+    from jaxworm import sweep as sw
+    from jaxworm.plotting_sweep import sweep_figure
+
+    spec = _load_spec(args.spec)
+    config = _config(args, spec.run_config(sw.SWEEP_CONFIG))
+    grid = spec.grid_Hz or sw.DEFAULT_GRID_HZ
+    refine = sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points
+    store = args.out.with_name(args.out.name + ".parts")
+    if args.fresh and store.exists():
+        sw.ChunkStore(store, "", 0).remove()
+    _warn_geometry([spec])
+    t0 = time.perf_counter()
+    res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
+                       chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                       progress=Progress(f"sweep {spec.name}"))
+    wall = time.perf_counter() - t0
+    rows = res.rows()
+    write_csv(rows, args.out)
+    if not args.no_plot:
+        sweep_figure(_frame(rows), args.out.with_suffix(".png"), title=spec.title)
+    _report(res, wall, args.out)
+    return 0
+
+
+def _report(res, wall, out) -> None:
+    info = res.info
+    rate = info["simulated_steps"] / info["compute_s"] if info["compute_s"] > 0 else float("nan")
+    resumed = f", {info['chunks_resumed']} chunks resumed" if info["chunks_resumed"] else ""
+    print(f"wrote {out}: {len(res.cases) * res.loads_N.size} rows, {info['points']} points simulated in "
+          f"{info['n_chunks']} chunks{resumed}; wall time {wall:.1f} s, {info['workers']} worker(s), "
+          f"{rate:.3g} simulated steps/s")
+
+
+def cmd_study(args) -> int:
+    from jaxworm import sweep as sw
+    from jaxworm.plotting_sweep import study_grid, sweep_figure
+    from jaxworm.sweep_spec import paper_specs
+
+    t0 = time.perf_counter()
+    specs = paper_specs(args.specs)
+    out = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create folder {out}: {exc.strerror}") from None
+    _warn_geometry(specs)
+    # one batched run per group of specs that share loads, direction and run settings (the paper's
+    # nine share them all, so this is one run)
+    groups: dict[tuple, list] = {}
+    for spec in specs:
+        cfg = _config(args, spec.run_config(sw.SWEEP_CONFIG))
+        grid = tuple(spec.grid_Hz or sw.DEFAULT_GRID_HZ)
+        refine = sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points
+        groups.setdefault((spec.loads_N, spec.direction, cfg, grid, refine), []).append(spec)
+    tables, titles, total_steps, compute_s, workers = {}, {}, 0, 0.0, 1
+    for g, ((loads, direction, cfg, grid, refine), members) in enumerate(groups.items()):
+        cases = [c for spec in members for c in spec.cases()]
+        store = out / ".chunks" / f"group{g}"
+        if args.fresh and store.exists():
+            sw.ChunkStore(store, "", 0).remove()
+        res = sw.run_sweep(cases, loads, direction, grid=grid, refine_points=refine, config=cfg,
+                           chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                           progress=Progress(f"study ({len(members)} figures)"))
+        total_steps += res.info["simulated_steps"]
+        compute_s += res.info["compute_s"]
+        workers = max(workers, res.info["workers"])
+        rows = res.rows()
+        start = 0
+        for spec in members:
+            n = len(spec.cases()) * len(loads)
+            spec_rows = rows[start:start + n]
+            start += n
+            write_csv(spec_rows, out / f"{spec.name}.csv")
+            tables[spec.name] = _frame(spec_rows)
+            titles[spec.name] = spec.title
+            if not args.no_plot:
+                sweep_figure(tables[spec.name], out / f"{spec.name}.png", title=spec.title)
+    try:
+        (out / ".chunks").rmdir()
+    except OSError:
+        pass
+    if not args.no_plot:
+        study_grid(tables, out / "study.png", titles=titles)
+    wall = time.perf_counter() - t0
+    n_rows = sum(len(t) for t in tables.values())
+    rate = total_steps / compute_s if compute_s > 0 else float("nan")
+    print(f"study: {len(tables)} figures, {n_rows} rows written to {out}; wall time {wall:.1f} s "
+          f"({workers} worker(s), {total_steps:.3g} simulated steps, {rate:.3g} steps/s)")
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    import numpy as np
+
+    from jaxworm import sensitivity as sa
+    from jaxworm import sweep as sw
+    from jaxworm.plotting_sweep import sensitivity_bars
+
+    t0 = time.perf_counter()
+    out = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create folder {out}: {exc.strerror}") from None
+    rows, names = sa.saltelli_design(args.samples, seed=args.seed)
+    cases = [sw.Case.of(dict(zip(names, r, strict=True)), label="sample", value=float(i)) for i, r in enumerate(rows)]
+    cfg = _config(args)
+    store = out / ".chunks"
+    if args.fresh and store.exists():
+        sw.ChunkStore(store, "", 0).remove()
+    res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points, config=cfg,
+                       chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                       progress=Progress("sensitivity"))
+    nl = len(args.loads)
+    pd_ = res.power_density_W_per_kg.reshape(len(cases), nl)
+    bad = ~np.isfinite(pd_)
+    if bad.any():
+        # a run without a usable frequency (status in the samples file): it counts as no power
+        pd_ = np.where(bad, 0.0, pd_)
+    table = []
+    d = len(names)
+    for j, load in enumerate(args.loads):
+        idx = sa.sobol_indices(pd_[:, j], args.samples, d, seed=args.seed)
+        for i, name in enumerate(names):
+            table.append({"load_N": float(load), "factor": name, "S1": idx["S1"][i], "S1_ci": idx["S1_ci"][i],
+                          "ST": idx["ST"][i], "ST_ci": idx["ST_ci"][i]})
+    import pandas as pd
+
+    tab = pd.DataFrame(table)
+    tab.to_csv(out / "sensitivity.csv", index=False, float_format="%.4g")
+    samples = pd.DataFrame(rows, columns=names)
+    for j, load in enumerate(args.loads):
+        samples[f"power_density_W_per_kg_{load:g}N"] = res.power_density_W_per_kg.reshape(len(cases), nl)[:, j]
+        samples[f"best_frequency_Hz_{load:g}N"] = res.best_frequency_Hz.reshape(len(cases), nl)[:, j]
+        samples[f"status_{load:g}N"] = [sw.STATUS_NAMES[s] for s in res.status.reshape(len(cases), nl)[:, j]]
+    samples["mass_kg"] = res.mass_kg.reshape(len(cases), nl)[:, 0]
+    samples.to_csv(out / "samples.csv", index=False, float_format="%.6g")
+    sensitivity_bars(tab, out / "sensitivity.png",
+                     title=f"Sobol indices of power density (Saltelli/Jansen, N = {args.samples}, "
+                     f"{len(cases)} designs)")
+    wall = time.perf_counter() - t0
+    print(f"sensitivity: {len(cases)} designs x {nl} loads, {int(bad.sum())} without a usable run; wrote "
+          f"{out / 'sensitivity.csv'}, samples.csv and sensitivity.png; wall time {wall:.1f} s")
+    for load in args.loads:
+        sub = tab[tab["load_N"] == float(load)].sort_values("ST", ascending=False)
+        top = ", ".join(f"{r.factor} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in sub.head(3).itertuples())
+        print(f"  {load:g} N: {top}")
+    return 0
+
+
+#: A lighter frequency grid for the sensitivity study: its thousands of runs need 6, not 12, per point.
+SENSITIVITY_GRID_HZ = (55.0, 80.0, 115.0, 165.0, 240.0)
+
+
+def sa_grid(args):
+    return args.frequencies if args.frequencies is not None else SENSITIVITY_GRID_HZ
+
+
+def _spec_path(text: str) -> Path:
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"no such sweep spec: {text}")
+    return path
+
+
+def _folder(text: str) -> Path:
+    return Path(text)
+
+
+def register(sub) -> None:
+    from ._common import frequencies_arg, loads_arg
+
+    p = sub.add_parser("sweep", help="one design-factor sweep from a TOML spec (Figs. 11-15)",
+                       description="Run a sweep definition (sweeps/*.toml): the peak speed over frequency for "
+                       "every factor value and load; write a CSV (factor, factor_value, direction, load_N, "
+                       "best_frequency_Hz, speed_mm_s, power_W, mass_kg, power_density_W_per_kg, status) and a "
+                       "PNG beside it. Finished chunks are kept in OUT.parts/ until the sweep completes; "
+                       "run the same command again after an interruption to resume.")
+    p.add_argument("spec", type=_spec_path, metavar="SPEC.toml", help="sweep definition")
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV to write")
+    p.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    _add_run_options(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("study", help="the paper's nine design-factor figures in one batched run",
+                       description="Run the nine paper-figure sweeps (sweeps/fig11..fig15) in one batched run; "
+                       "write DIR/<fig>.csv and .png for each and DIR/study.png, and print the wall time.")
+    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
+    p.add_argument("--specs", type=_folder, default=None, metavar="DIR",
+                   help="folder of the sweep specs (default: the repository's sweeps/)")
+    p.add_argument("--no-plot", action="store_true", help="write the CSVs only")
+    _add_run_options(p)
+    p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser("sensitivity", help="Sobol sensitivity of power density to all factors together",
+                       description="Sample the eight continuous factors together (Saltelli's scheme on Latin "
+                       "hypercubes, N (d + 2) designs) and estimate first-order and total Sobol indices of the "
+                       "power density at each load; write DIR/sensitivity.csv, samples.csv and sensitivity.png.")
+    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
+    p.add_argument("--samples", type=positive_int, default=32, metavar="N",
+                   help="base sample size N (designs = N x 10; default 32)")
+    p.add_argument("--loads", type=loads_arg, default=[300.0, 500.0, 700.0], metavar="LIST",
+                   help="loads in N (default 300,500,700)")
+    p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
+                   help="coarse frequency grid in Hz (default 55,80,115,165,240)")
+    p.add_argument("--refine-points", type=int, default=2, metavar="R",
+                   help="frequencies added around each coarse peak (default 2)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the samples and the bootstrap")
+    _add_run_options(p)
+    p.set_defaults(func=cmd_sensitivity)

@@ -1,0 +1,110 @@
+"""Figures of design sweeps, drawn like the paper's Figs. 11-15 (matplotlib, Agg backend).
+
+Each sweep figure has two panels, (a) output power and (b) power density against the factor, one
+line per load; a categorical factor (the tube material) is drawn as grouped bars. Points whose
+status is not ``ok`` are drawn hollow; infeasible ones are left out.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+_LOAD_STYLE = ("o-", "s-", "^-", "d-", "v-", "p-")
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _panel(ax, df, column, ylabel, categorical: bool):
+    loads = sorted(df["load_N"].unique())
+    if categorical:
+        cats = list(dict.fromkeys(df["factor_value"]))
+        width = 0.8 / max(len(loads), 1)
+        for j, load in enumerate(loads):
+            sub = df[df["load_N"] == load].set_index("factor_value").reindex(cats)
+            x = np.arange(len(cats)) + (j - (len(loads) - 1) / 2) * width
+            ax.bar(x, sub[column].to_numpy(float), width, label=f"{load:g} N")
+        ax.set_xticks(np.arange(len(cats)), cats)
+    else:
+        for j, load in enumerate(loads):
+            sub = df[(df["load_N"] == load) & (df["status"] != "infeasible")].copy()
+            sub["x"] = sub["factor_value"].astype(float)
+            sub = sub.sort_values("x")
+            style = _LOAD_STYLE[j % len(_LOAD_STYLE)]
+            line, = ax.plot(sub["x"], sub[column], style, ms=4, label=f"{load:g} N")
+            bad = sub[sub["status"] != "ok"]
+            if len(bad):
+                ax.plot(bad["x"], bad[column], style[0], ms=7, mfc="none", mec=line.get_color(), ls="none")
+        ax.axvline(1.0, color="0.7", lw=0.8, ls=":")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+
+
+def sweep_figure(df, path, *, title: str = "", factor_label: str | None = None) -> Path:
+    """Power and power density against the factor of one sweep (a table with the sweep CSV columns)."""
+    factor = str(df["factor"].iloc[0]) if len(df) else ""
+    categorical = factor == "tube_material"
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    _panel(axes[0], df, "power_W", "output power (W)", categorical)
+    _panel(axes[1], df, "power_density_W_per_kg", "power density (W/kg)", categorical)
+    label = factor_label or (factor.replace("_", " ") + ("" if categorical else " factor"))
+    for ax, tag in zip(axes, "ab", strict=True):
+        ax.set_xlabel(label)
+        ax.set_title(f"({tag})", loc="left", fontsize=10)
+    axes[0].legend(title="load", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def study_grid(tables: dict, path, *, titles: dict | None = None) -> Path:
+    """Power density against every factor, one panel per sweep (3 x 3 for the paper's nine)."""
+    names = list(tables)
+    ncol = 3
+    nrow = max(1, int(np.ceil(len(names) / ncol)))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(13, 3.2 * nrow), squeeze=False)
+    for ax, name in zip(axes.ravel(), names, strict=False):
+        df = tables[name]
+        categorical = len(df) and str(df["factor"].iloc[0]) == "tube_material"
+        _panel(ax, df, "power_density_W_per_kg", "W/kg", bool(categorical))
+        ax.set_title((titles or {}).get(name, name), fontsize=10)
+        ax.set_xlabel(str(df["factor"].iloc[0]).replace("_", " ") if len(df) else "")
+    for ax in axes.ravel()[len(names):]:
+        ax.axis("off")
+    axes[0, 0].legend(title="load", fontsize=8)
+    fig.suptitle("Power density against the nine design factors (1.0 = prototype)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def sensitivity_bars(table, path, *, title: str = "") -> Path:
+    """Sobol first-order and total indices of power density per factor, one panel per load."""
+    loads = sorted(table["load_N"].unique())
+    fig, axes = plt.subplots(1, len(loads), figsize=(4.6 * len(loads), 4.2), squeeze=False, sharey=True)
+    for ax, load in zip(axes[0], loads, strict=True):
+        sub = table[table["load_N"] == load]
+        y = np.arange(len(sub))
+        ax.barh(y - 0.2, sub["S1"], 0.4, xerr=sub.get("S1_ci"), label="first order $S_1$")
+        ax.barh(y + 0.2, sub["ST"], 0.4, xerr=sub.get("ST_ci"), label="total $S_T$")
+        ax.set_yticks(y, [f.replace("_", " ") for f in sub["factor"]])
+        ax.invert_yaxis()
+        ax.set_xlabel("Sobol index of power density")
+        ax.set_title(f"{load:g} N")
+        ax.grid(axis="x", alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="lower right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,0 +1,225 @@
+"""The sweep engine: output shape and status, resume after an interruption, specs, no recompilation."""
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxworm import sweep as sw
+from jaxworm.simulate import RunConfig
+from jaxworm.sweep_spec import PAPER_FIGURES, SpecError, load_spec, paper_specs, parse_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+#: A very short run: these tests check the machinery, not the physics.
+TINY = RunConfig(settle_s=0.01, n_measure=2)
+GRID = (120.0, 180.0)
+
+
+def small_cases():
+    return (sw.one_factor_cases("thread_lead", [1.0, 3.0])  # 3.0 loses self-locking: infeasible
+            + sw.one_factor_cases("stack_length", [0.8, 1.2])
+            + sw.one_factor_cases("tube_material", ["45_steel", "2A12"]))
+
+
+def run(tmp_path=None, **kw):
+    kw.setdefault("chunk_points", 2)
+    kw.setdefault("batch", 8)
+    return sw.run_sweep(small_cases(), [300.0, 500.0], grid=GRID, refine_points=2, config=TINY, **kw)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return run()
+
+
+def test_rows_shape_and_status(reference):
+    rows = reference.rows()
+    assert len(rows) == len(small_cases()) * 2
+    assert list(rows[0]) == list(sw.CSV_COLUMNS)
+    by = {(r["factor"], r["factor_value"], r["load_N"]): r for r in rows}
+    bad = by[("thread_lead", 3.0, 300.0)]
+    assert bad["status"] == "infeasible" and np.isnan(bad["speed_mm_s"]) and np.isnan(bad["mass_kg"])
+    for r in rows:
+        assert r["status"] in sw.STATUS_NAMES
+        if r["status"] != "infeasible":
+            assert r["best_frequency_Hz"] >= GRID[0] and r["best_frequency_Hz"] <= GRID[-1]
+            assert r["power_W"] == pytest.approx(r["load_N"] * r["speed_mm_s"] * 1e-3)
+            assert r["power_density_W_per_kg"] == pytest.approx(r["power_W"] / r["mass_kg"])
+    # the prototype appears twice (thread_lead 1.0 and 45_steel): simulated once, reported twice
+    assert by[("thread_lead", 1.0, 500.0)]["speed_mm_s"] == by[("tube_material", "45_steel", 500.0)]["speed_mm_s"]
+    assert by[("tube_material", "2A12", 500.0)]["mass_kg"] < by[("tube_material", "45_steel", 500.0)]["mass_kg"]
+    assert by[("thread_lead", 1.0, 300.0)]["mass_kg"] == pytest.approx(0.82)
+    assert reference.info["points"] == 8  # 4 feasible unique designs x 2 loads
+
+
+def test_no_recompilation_between_chunks(reference):
+    before = sw._own_step_kernel._cache_size()
+    # another sweep of the same chunk shape: other designs, other loads, more chunks
+    sw.run_sweep(sw.one_factor_cases("nut_support_thickness", [0.7, 1.4, 2.0]), [400.0, 600.0], grid=GRID,
+                 refine_points=2, config=TINY, chunk_points=2, batch=8)
+    assert sw._own_step_kernel._cache_size() == before
+
+
+def test_each_run_uses_its_own_step():
+    # a design's result does not depend on what it is batched with
+    proto = sw.one_factor_cases("stack_length", [1.0])
+    soft = sw.one_factor_cases("housing_thickness", [0.9])  # about the prototype's step
+    stiff = sw.one_factor_cases("stack_diameter", [1.5])  # a much smaller step
+    kw = dict(grid=GRID, refine_points=0, config=TINY, chunk_points=2, batch=4)
+    alone = sw.run_sweep(proto + soft, [500.0], **kw)
+    mixed = sw.run_sweep(proto + stiff, [500.0], **kw)
+    assert mixed.speed_m_per_s[0] == alone.speed_m_per_s[0]
+    assert mixed.info["min_dt_s"] < mixed.info["max_dt_s"]
+
+
+def test_resume_after_interruption(tmp_path, reference):
+    store = tmp_path / "parts"
+    with pytest.raises(KeyboardInterrupt):
+        run(store=store, stop_after=1)
+    assert len(list(store.glob("chunk_*.npz"))) == 1
+    res = run(store=store)
+    assert res.info["chunks_resumed"] == 1 and res.info["chunks_computed"] == res.info["n_chunks"] - 1
+    assert res.rows() == reference.rows() or _same(res.rows(), reference.rows())
+    assert not store.exists()  # removed once complete
+
+
+def test_store_of_another_sweep_is_not_reused(tmp_path):
+    store = tmp_path / "parts"
+    with pytest.raises(KeyboardInterrupt):
+        run(store=store, stop_after=1)
+    res = sw.run_sweep(small_cases()[:2], [300.0], grid=GRID, refine_points=2, config=TINY, chunk_points=2,
+                       batch=8, store=store)
+    assert res.info["chunks_resumed"] == 0
+
+
+def _same(a, b):
+    def key(r):
+        return tuple((k, "nan" if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items())
+
+    return [key(r) for r in a] == [key(r) for r in b]
+
+
+def test_refine_frequencies_add_new_points():
+    grid = np.array([50.0, 100.0, 200.0])
+    fine = sw.refine_frequencies(grid, np.array([0, 1, 2]), 2)
+    assert fine.shape == (3, 2)
+    assert not np.isin(fine, grid).any()
+    np.testing.assert_allclose(fine[1], [75.0, 150.0])
+    assert np.all((fine[0] > 50) & (fine[0] < 100)) and np.all((fine[2] > 100) & (fine[2] < 200))
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="unknown design factor"):
+        sw.run_sweep([sw.Case.of({"stack_lenght": 1.2})], [300.0], config=TINY)
+    with pytest.raises(ValueError, match="loads"):
+        sw.run_sweep(small_cases(), [-1.0], config=TINY)
+    with pytest.raises(ValueError, match="direction"):
+        sw.run_sweep(small_cases(), [300.0], "sideways", config=TINY)
+
+
+# --- specs ---------------------------------------------------------------------------------------
+
+GOOD = {"factor": "stack_length", "range": {"start": 0.5, "stop": 1.5, "step": 0.25}, "loads_N": [300, 500]}
+
+
+def test_spec_parses():
+    spec = parse_spec(dict(GOOD, frequencies={"grid_Hz": [60, 120], "refine_points": 2}, run={"n_measure": 4}),
+                      "x.toml")
+    assert spec.values == (0.5, 0.75, 1.0, 1.25, 1.5)
+    assert spec.loads_N == (300.0, 500.0) and spec.direction == "push"
+    assert spec.grid_Hz == (60.0, 120.0) and spec.refine_points == 2
+    assert spec.run_config(RunConfig()).n_measure == 4
+    assert [c.value for c in spec.cases()] == list(spec.values)
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"lodas_N": [300]}, "lodas_N"),
+    ({"loads_N": [300, -5]}, "loads_N[1]"),
+    ({"loads_N": "300"}, "loads_N"),
+    ({"factor": "stack_lenght"}, "factor"),
+    ({"range": {"start": 1.0, "stop": 0.5, "step": 0.1}}, "range.stop"),
+    ({"range": {"start": 0.5, "stop": 1.5}}, "range"),
+    ({"range": {"start": 0.5, "stop": 1.5, "stepp": 0.1}}, "range.stepp"),
+    ({"values": [1.0]}, "values"),
+    ({"direction": "up"}, "direction"),
+    ({"fixed": {"stack_length": 1.2}}, "fixed.stack_length"),
+    ({"fixed": {"nut_diameter": -1}}, "fixed.nut_diameter"),
+    ({"frequencies": {"grid_Hz": [100]}}, "frequencies"),
+    ({"frequencies": {"refine_points": -1}}, "frequencies.refine_points"),
+    ({"run": {"n_measure": 3}}, "run.n_measure"),
+    ({"run": {"settle": 0.1}}, "run.settle"),
+])
+def test_bad_spec_names_the_key(change, key):
+    data = dict(GOOD, **change)
+    with pytest.raises(SpecError) as err:
+        parse_spec(data, "bad.toml")
+    assert f"bad.toml: {key}" in str(err.value)
+
+
+def test_bad_toml_and_materials(tmp_path):
+    f = tmp_path / "broken.toml"
+    f.write_text("factor = [\n")
+    with pytest.raises(SpecError, match="not valid TOML"):
+        load_spec(f)
+    with pytest.raises(SpecError, match=r"values\[1\]"):
+        parse_spec({"factor": "tube_material", "values": ["2A12", "wood"], "loads_N": [300]}, "m.toml")
+
+
+def test_paper_specs():
+    specs = paper_specs()
+    assert [s.name for s in specs] == list(PAPER_FIGURES)
+    for s in specs:
+        assert s.loads_N == (300.0, 500.0, 700.0)
+        assert s.factor == "tube_material" or (len(s.values) >= 11 and 1.0 in s.values)
+        assert s.paper
+
+
+# --- command line: a real kill, and a resume with the same arguments -------------------------------
+
+def _cli(args, env):
+    return [sys.executable, "-m", "jaxworm", *args]
+
+
+@pytest.mark.slow
+def test_cli_sweep_resumes_after_kill(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "s"\nfactor = "stack_length"\nvalues = [0.8, 1.0, 1.2, 1.4]\nloads_N = [300, 500]\n'
+                    '[frequencies]\ngrid_Hz = [120, 180]\nrefine_points = 0\n[run]\nsettle_s = 0.01\nn_measure = 2\n')
+    env = dict(os.environ)
+    args = ["sweep", str(spec), "--chunk-points", "1", "--workers", "1", "--no-plot"]
+    killed, full = tmp_path / "killed.csv", tmp_path / "full.csv"
+    parts = Path(str(killed) + ".parts")
+    proc = subprocess.Popen(_cli([*args, "--out", str(killed)], env), env=env, cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 240
+        while time.time() < deadline and not list(parts.glob("chunk_*.npz")):
+            time.sleep(0.05)
+        assert list(parts.glob("chunk_*.npz")), "no chunk finished in time"
+        proc.kill()
+    finally:
+        proc.wait()
+    assert not killed.exists()
+    done = len(list(parts.glob("chunk_*.npz")))
+    assert 1 <= done < 8
+    out = subprocess.run(_cli([*args, "--out", str(killed)], env), env=env, cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "chunks resumed" in out.stdout
+    out = subprocess.run(_cli([*args, "--out", str(full)], env), env=env, cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert killed.read_text() == full.read_text()
+    assert len(killed.read_text().splitlines()) == 1 + 8
+    assert not parts.exists()
+
+
+def test_cli_bad_spec(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('factor = "stack_length"\nvalues = [1.0]\nloads = [300]\n')
+    out = subprocess.run([sys.executable, "-m", "jaxworm", "sweep", str(spec), "--out", str(tmp_path / "o.csv")],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "loads" in out.stderr and "unknown key" in out.stderr
