@@ -1,9 +1,24 @@
-"""Shared fixtures: short runs keep the suite fast on two cores."""
+"""Shared fixtures: short runs keep the suite fast on two cores.
+
+Compiled kernels are kept in a persistent cache for the session, so that the command-line tests,
+which start fresh interpreters, reuse what the in-process tests already compiled.
+"""
+
+import os
+import tempfile
 
 import pytest
 
-import jaxworm
-from jaxworm.simulate import RunConfig
+_CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "jaxworm-test-cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+
+import jax  # noqa: E402
+
+jax.config.update("jax_compilation_cache_dir", _CACHE)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+import jaxworm  # noqa: E402
+from jaxworm.simulate import RunConfig  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -92,7 +92,8 @@ def test_vmap_batch_equals_single_runs(prototype, quick):
     loads, freqs = np.array([300.0, 600.0]), np.array([110.0, 150.0])
     batch = evaluate(broadcast_design(prototype, 2), np.ones(2), loads, freqs, quick)
     for i in range(2):
-        one = evaluate(broadcast_design(prototype, 1), [1.0], loads[i:i + 1], freqs[i:i + 1], quick)
+        one = evaluate(broadcast_design(prototype, 1), [1.0], loads[i:i + 1], freqs[i:i + 1], quick,
+                       min_frequency_Hz=float(freqs.min()))  # the same run length as the batch
         assert one["speed_m_per_s"][0] == pytest.approx(batch["speed_m_per_s"][i], rel=1e-12)
 
 

@@ -102,9 +102,9 @@ def _lab_frame_table(design, direction, load, frequency, cycles, dt, samples):
     elif dt > crit:
         raise TimeStepTooLarge(f"time step {dt:.3g} s exceeds the stability limit {crit:.3g} s; "
                                f"use --dt {integrator.SAFETY * crit:.2g} or smaller")
-    n = integrator.steps_per_period(frequency, dt)
-    every = max(1, n // samples)
-    n = every * int(np.ceil(n / every))  # a whole number of samples per period
+    # a whole number of steps between samples and exactly ``samples`` samples per period
+    every = int(np.ceil(integrator.steps_per_period(frequency, dt) / samples))
+    n = every * samples
     t, s = integrator.trajectory(m, load, frequency, n_periods=cycles, steps_per_period=n, record_every=every)
     sign = 1.0 if direction == "push" else -1.0  # the load frame points down when pulling
     drive_nut, hold_nut = ("upper", "lower") if direction == "push" else ("lower", "upper")
