@@ -67,7 +67,7 @@ def performance(df, path, *, title: str = "") -> Path:
         a2.plot(g["load_N"], g["power_W"], "-o", ms=3, label=direction)
         i = int(np.nanargmax(g["power_W"].to_numpy()))
         a2.annotate(f"{g['power_W'].iloc[i]:.2f} W at {g['load_N'].iloc[i]:g} N",
-                    (g["load_N"].iloc[i], g["power_W"].iloc[i]), textcoords="offset points", xytext=(5, 5),
+                    (g["load_N"].iloc[i], g["power_W"].iloc[i]), textcoords="offset points", xytext=(6, -12),
                     fontsize=8)
     a1.set_xlabel("load (N)")
     a1.set_ylabel("peak speed over frequency (mm/s)")
