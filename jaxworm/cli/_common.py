@@ -59,34 +59,30 @@ def frequencies_arg(text: str) -> np.ndarray:
     return values
 
 
-def positive_float(text: str) -> float:
+def _scalar(text: str, kind, strict: bool):
+    """Parse one number of type ``kind``; > 0 when ``strict``, else >= 0; finite."""
     try:
-        value = float(text)
+        value = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: {text!r}") from None
+    if not np.isfinite(value) or not (value > 0 if strict else value >= 0):
+        raise argparse.ArgumentTypeError(f"must be {'>' if strict else '>='} 0, got {text!r}")
     return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    return _scalar(text, float, strict=True)
 
 
 def nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value >= 0 or not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
+    """A finite number >= 0."""
+    return _scalar(text, float, strict=False)
 
 
 def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
+    """An integer > 0."""
+    return _scalar(text, int, strict=True)
 
 
 def output_path(text: str) -> Path:
