@@ -45,22 +45,24 @@ from . import factors as fct
 from . import integrator, observables
 from .design import Design
 from .model import derive, direction_weight
-from .simulate import RunConfig, critical_time_steps
+from .simulate import RunConfig
 
 #: Status names of a sweep row: the simulation's codes plus ``infeasible`` (never simulated).
 STATUS_NAMES = observables.STATUS_NAMES + ("infeasible",)
 STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}
 
-#: Coarse frequency grid (Hz) of the sweeps: geometric (~1.25 x per step), because the speed peak
-#: of a design is about as wide as a fixed fraction of its frequency. It spans the best frequencies
-#: of every design in the paper's factor ranges (80..200 Hz for the prototype at 300..700 N).
-DEFAULT_GRID_HZ = (50.0, 63.0, 79.0, 100.0, 125.0, 157.0, 198.0, 250.0)
-#: Frequencies added between the coarse maximum and each neighbour (half on each side).
-DEFAULT_REFINE_POINTS = 4
-#: Run settings of sweeps: 0.1 s of settling and 4 periods of measurement give the peak speeds of
-#: the default RunConfig (0.15 s, 8 periods) to ~0.1 % on the prototype (benchmarks/bench_study.py
-#: checks it on the extremes of every factor) at half the simulated time.
-SWEEP_CONFIG = RunConfig(settle_s=0.1, n_measure=4)
+#: Coarse frequency grid (Hz) of the sweeps: geometric (x 1.43 per step), because the speed peak of
+#: a design is about as wide as a fixed fraction of its frequency; it spans the best frequencies of
+#: the designs in the paper's factor ranges (~60 Hz for a 2 x stator to ~250 Hz for a thin coupler
+#: wire; ~100..150 Hz for the prototype).
+DEFAULT_GRID_HZ = (50.0, 72.0, 103.0, 147.0, 210.0, 300.0)
+#: Frequencies added around the coarse maximum, one halfway into each neighbouring cell: the best
+#: frequency is found to within ~10 % and the peak speed to ~1 % (the peak is flat to first order).
+DEFAULT_REFINE_POINTS = 2
+#: Run settings of sweeps: at least 0.4 s of settling (the project's default; more for designs with
+#: a slow rotor-coupler lag, see :class:`Settling`) and speed over 4 whole periods (8 changes the
+#: prototype's peak speeds by < 1.5 %, benchmarks/bench_study.py --check).
+SWEEP_CONFIG = RunConfig(settle_s=0.4, n_measure=4)
 #: Runs per kernel call; per core, 128..256 designs keep the state in cache (PERF_NOTES).
 DEFAULT_BATCH = 128
 
@@ -144,33 +146,84 @@ def _fingerprint(obj) -> str:
     return h.hexdigest()[:20]
 
 
-# --- batched runs, each at its own time step ----------------------------------------------------
+# --- batched runs, each at its own time step and settling time ---------------------------------
 
-@partial(jax.jit, static_argnames=("n_measure",))
-def _own_step_kernel(designs, push, load, freq, steady_tol, run_s, dt_cap, *, n_measure):
+@dataclasses.dataclass(frozen=True)
+class Settling:
+    """Settling time of each design from its slowest start-up mode.
+
+    A run starts with the motors at rest and the couplers wound to stall torque; the slowest part of
+    its start-up is the rotor relaxing on its coupler, a first-order lag of time constant
+    tau = (dT/domega) / k_c (the motor's torque-speed slope on the stall side over the coupler rate;
+    0.084 s for the prototype). It grows as k_c falls (~ xi^-4 for the coupler wire) and as the
+    torque-speed slope steepens (~ Du^7.5 for the stator), to seconds at the ends of Figs. 11 and 15.
+    Each design settles for ``taus`` time constants, at least ``RunConfig.settle_s`` and at most
+    ``max_s``; a design whose cap leaves less than ``flag_taus`` time constants is reported
+    ``not_steady`` (its speed still carries the start-up).
+    """
+
+    taus: float = 5.0
+    max_s: float = 1.2
+    flag_taus: float = 3.0
+
+
+#: Settling rule of sweeps: the prototype (tau = 0.084 s) settles for 0.42 s.
+DEFAULT_SETTLING = Settling()
+
+
+def coupler_time_constant(m):
+    """tau = (dT/domega) / k_c (s): the rotor-coupler lag on the motor's stall-side slope."""
+    slope = (m.stall_torque_Nm - m.rated_torque_Nm) / m.rated_speed_rad_per_s
+    return slope / m.k_coupler
+
+
+def _settle_s(m, settle_min, settling):
+    if settling is None:
+        return settle_min, jnp.asarray(True)
+    tau = coupler_time_constant(m)
+    settle = jnp.clip(settling.taus * tau, settle_min, jnp.maximum(settling.max_s, settle_min))
+    return settle, settle >= settling.flag_taus * tau
+
+
+@jax.jit
+def _design_costs(designs, push):
+    def one(d, w):
+        m = derive(d, w)
+        return integrator.critical_time_step(m), coupler_time_constant(m)
+
+    return jax.vmap(one)(designs, push)
+
+
+@partial(jax.jit, static_argnames=("n_measure", "settling"))
+def _own_step_kernel(designs, push, load, freq, steady_tol, settle_min, measure_s, dt_cap, *, n_measure,
+                     settling):
     def one(d, w, f_load, f_hz):
         m = derive(d, w)
         crit = integrator.critical_time_step(m)
         dt_max = jnp.minimum(integrator.SAFETY * crit, dt_cap)
-        n_steps = jnp.ceil(run_s / dt_max).astype(jnp.int32)
+        settle, settled = _settle_s(m, settle_min, settling)
+        n_steps = jnp.ceil((settle + measure_s) / dt_max).astype(jnp.int32)
         rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_steps, n_keep=n_measure)
         speed, steadiness = observables.steady_speed(rec, f_hz)
         dt = 1.0 / (f_hz * integrator.steps_in_period(f_hz, dt_max))
         code = observables.status_code(rec, steadiness, dt <= crit, steady_tol)
+        code = jnp.where(settled | (code != observables.STATUS["ok"]), code, observables.STATUS["not_steady"])
         return speed, steadiness, code, m.total_mass_kg, n_steps
 
     return jax.vmap(one)(designs, push, load, freq)
 
 
 def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunConfig = SWEEP_CONFIG, *,
-                      min_frequency_Hz: float | None = None, batch: int = DEFAULT_BATCH) -> dict:
+                      min_frequency_Hz: float | None = None, batch: int = DEFAULT_BATCH,
+                      settling: Settling | None = DEFAULT_SETTLING) -> dict:
     """Like :func:`jaxworm.simulate.evaluate`, but every run takes its own design's time step.
 
     Each run uses ``SAFETY`` times its own critical step (capped at ``config.dt_s`` if given) and
-    runs for the same simulated time, ``config.settle_s`` plus ``n_measure + 1`` periods at
-    ``min_frequency_Hz`` (default: the batch's lowest frequency). A run's result therefore depends
-    on its own design only, not on the stiffest design it happens to be batched with, and soft
-    designs are not slowed down by stiff ones. The step count is a traced value, so one compiled
+    runs for its design's settling time (:class:`Settling`; ``settling=None``: ``config.settle_s``
+    for every design) plus ``n_measure + 1`` periods at ``min_frequency_Hz`` (default: the batch's
+    lowest frequency). A run's result therefore depends on its own design only, not on the stiffest
+    or slowest design it happens to be batched with, and soft designs are not slowed down by stiff
+    ones. The step count is a traced value, so one compiled
     kernel (per ``batch`` size and ``n_measure``) serves any design, frequency and run length; every
     call runs in kernel calls of exactly ``batch`` runs (the last one padded), spread over the local
     devices. Returns numpy arrays as ``evaluate`` does, plus ``n_steps`` per run.
@@ -186,7 +239,7 @@ def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunCo
     if np.any(~np.isfinite(freq)) or np.any(freq <= 0.0):
         raise ValueError("frequencies must be finite and > 0 Hz")
     f_low = float(np.min(freq)) if min_frequency_Hz is None else min(float(np.min(freq)), min_frequency_Hz)
-    run_s = config.settle_s + (config.n_measure + 1.0) / f_low
+    measure_s = (config.n_measure + 1.0) / f_low
     dt_cap = float("inf") if config.dt_s is None else float(config.dt_s)
     devices = jax.local_devices()
     chunk = int(math.ceil(batch / len(devices)) * len(devices))
@@ -200,7 +253,8 @@ def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunCo
         idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad with repeats: one shape
         args = (_take(designs, idx), push[idx], load[idx], freq[idx])
         args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
-        res = _own_step_kernel(*args, config.steady_tol, run_s, dt_cap, n_measure=config.n_measure)
+        res = _own_step_kernel(*args, config.steady_tol, config.settle_s, measure_s, dt_cap,
+                               n_measure=config.n_measure, settling=settling)
         take = min(chunk, n - start)
         for key, val in zip(keys, res, strict=True):
             out[key][start:start + take] = np.asarray(val)[:take]
@@ -249,10 +303,11 @@ def _usable(speed, status):
 
 
 def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
-               refine_points: int = DEFAULT_REFINE_POINTS, batch: int = DEFAULT_BATCH) -> dict:
+               refine_points: int = DEFAULT_REFINE_POINTS, batch: int = DEFAULT_BATCH,
+               settling: Settling | None = DEFAULT_SETTLING) -> dict:
     """Peak speed over frequency for ``n`` points (designs[i], push[i], load_N[i]).
 
-    Every run lasts ``config.settle_s`` plus ``n_measure + 1`` periods at the grid's lowest
+    Every run lasts its design's settling time plus ``n_measure + 1`` periods at the grid's lowest
     frequency, at its own design's step (:func:`evaluate_own_step`). Returns arrays of shape (n,):
     ``best_frequency_Hz``, ``speed_m_per_s``, ``mass_kg``, ``steadiness``, ``status`` and
     ``steps`` (integration steps simulated for the point, all frequencies together).
@@ -261,7 +316,7 @@ def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
     load = np.asarray(load_N, float)
     push = np.asarray(push, float)
     n, g = load.size, grid.size
-    kw = dict(min_frequency_Hz=float(grid[0]), batch=batch)
+    kw = dict(min_frequency_Hz=float(grid[0]), batch=batch, settling=settling)
     rep = np.repeat(np.arange(n), g)
     coarse = evaluate_own_step(_take(designs, rep), push[rep], load[rep], np.tile(grid, n), config, **kw)
     score = _usable(coarse["speed_m_per_s"], coarse["status"]).reshape(n, g)
@@ -311,12 +366,13 @@ def _worker_init(core_queue, warm: tuple | None) -> None:
     import jaxworm  # noqa: F401  (float64 on, before anything is traced)
 
     if warm is not None:  # compile the kernel now, while the parent prepares the sweep
-        n_measure, batch, direction = warm
+        n_measure, batch, direction, settling = warm
         from .prototype import PROTOTYPE
         from .simulate import broadcast_design
 
         cfg = RunConfig(settle_s=0.0, n_measure=n_measure)
-        evaluate_own_step(broadcast_design(PROTOTYPE, 1), [direction], [0.0], [2000.0], cfg, batch=batch)
+        evaluate_own_step(broadcast_design(PROTOTYPE, 1), [direction], [0.0], [2000.0], cfg, batch=batch,
+                          settling=None if settling is None else dataclasses.replace(settling, max_s=0.0))
 
 
 def _worker_task(task: dict) -> tuple[int, dict, float]:
@@ -324,7 +380,7 @@ def _worker_task(task: dict) -> tuple[int, dict, float]:
     designs = Design(**task["designs"])
     cfg = RunConfig(**task["config"])
     res = peak_chunk(designs, task["push"], task["load"], task["grid"], cfg,
-                     refine_points=task["refine_points"], batch=task["batch"])
+                     refine_points=task["refine_points"], batch=task["batch"], settling=task["settling"])
     return task["index"], res, time.perf_counter() - t0
 
 
@@ -485,10 +541,10 @@ CSV_COLUMNS = ("factor", "factor_value", "direction", "load_N", "best_frequency_
 
 def run_sweep(cases: Sequence[Case], loads_N, direction: str = "push", *, grid=DEFAULT_GRID_HZ,
               refine_points: int = DEFAULT_REFINE_POINTS, config: RunConfig = SWEEP_CONFIG,
-              base: Design | None = None, chunk_points: int = 32, batch: int = DEFAULT_BATCH,
+              base: Design | None = None, chunk_points: int = 64, batch: int = DEFAULT_BATCH,
               workers: int = 1, store: str | Path | None = None, keep_store: bool = False,
               progress: Callable[[int, int], None] | None = None,
-              stop_after: int | None = None) -> SweepResult:
+              stop_after: int | None = None, settling: Settling | None = DEFAULT_SETTLING) -> SweepResult:
     """Peak speed over frequency of every (case, load) point; see the module docstring.
 
     ``workers`` > 1 runs chunks in that many pinned processes; 1 runs them here. ``store`` (a folder)
@@ -517,17 +573,17 @@ def run_sweep(cases: Sequence[Case], loads_N, direction: str = "push", *, grid=D
 
     pool = None
     if workers > 1:  # start the workers first: they import jax and compile while we prepare
-        pool = WorkerPool(workers, warm=(config.n_measure, batch, w))
+        pool = WorkerPool(workers, warm=(config.n_measure, batch, w, settling))
     try:
         return _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_points, batch, pool,
-                    store, keep_store, progress, stop_after, t_start)
+                    store, keep_store, progress, stop_after, t_start, settling)
     finally:
         if pool is not None:
             pool.close()
 
 
 def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_points, batch, pool, store,
-         keep_store, progress, stop_after, t_start) -> SweepResult:
+         keep_store, progress, stop_after, t_start, settling) -> SweepResult:
     # unique designs, then (design, load) points
     unique: dict[tuple, int] = {}
     case_to_design = [unique.setdefault(case.key(), len(unique)) for case in cases]
@@ -540,13 +596,18 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
     pd_design = np.repeat(np.arange(nd), nl)
     pd_load = np.tile(loads, nd)
 
-    # points in order of their designs' critical steps, stiffest first: a chunk's run lasts as long as
-    # its stiffest design's, so similar designs share chunks, and the longest chunks start first
+    # points in order of the steps their runs take, longest first: a kernel call lasts as long as its
+    # longest run, so similar designs share chunks, and the longest chunks start first
     feas = np.flatnonzero(ok_design)
-    crit = np.full(nd, np.nan)
+    crit, cost = np.full(nd, np.nan), np.zeros(nd)
     if feas.size:
-        crit[feas] = critical_time_steps(_take(designs, feas), np.full(feas.size, w))
-    key = np.round(crit[pd_design] / np.nanmax(crit), 4) if feas.size else np.zeros(nd * nl)
+        c, tau = (np.asarray(x) for x in _design_costs(_take(designs, feas), np.full(feas.size, w)))
+        crit[feas] = c
+        settle = np.full(feas.size, config.settle_s)
+        if settling is not None:
+            settle = np.clip(settling.taus * tau, config.settle_s, max(settling.max_s, config.settle_s))
+        cost[feas] = (settle + (config.n_measure + 1.0) / grid[0]) / c
+    key = -np.round(cost[pd_design] / max(cost.max(), 1e-300), 3)
     run_idx = np.array([i for i in np.lexsort((np.arange(nd * nl), key)) if ok_design[pd_design[i]]], int)
 
     # a small sweep gets small chunks and kernel calls (it pays for its own compilation anyway)
@@ -558,7 +619,8 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
     fp = _fingerprint({
         "designs": _design_leaves(_take(designs, pd_design[run_idx])), "load": pd_load[run_idx], "push": w,
         "grid": grid, "refine": refine_points, "config": dataclasses.asdict(config),
-        "chunk_points": chunk_points, "batch": batch, "version": 2,
+        "chunk_points": chunk_points, "batch": batch, "version": 3,
+        "settling": None if settling is None else dataclasses.asdict(settling),
     })
 
     def chunk_idx(i):
@@ -570,7 +632,7 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
         return {
             "index": i, "designs": _design_leaves(_take(designs, pd_design[idx])), "push": np.full(idx.size, w),
             "load": pd_load[idx], "grid": grid, "config": dataclasses.asdict(config),
-            "refine_points": refine_points, "batch": batch,
+            "refine_points": refine_points, "batch": batch, "settling": settling,
         }
 
     chunk_store = ChunkStore(store, fp, n_chunks) if store is not None else None
@@ -608,7 +670,7 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
             t0 = time.perf_counter()
             t = task(i)
             res = peak_chunk(Design(**t["designs"]), t["push"], t["load"], grid, config,
-                             refine_points=refine_points, batch=batch)
+                             refine_points=refine_points, batch=batch, settling=settling)
             finish(i, res, time.perf_counter() - t0)
     t_end = time.perf_counter()
 

@@ -16,8 +16,10 @@ Example (``sweeps/fig14b.toml``)::
     refine_points = 4
 
     [run]                                               # optional
-    settle_s = 0.1
+    settle_s = 0.4          # least settling time (s)
     n_measure = 4
+    settle_taus = 5         # settle this many rotor-coupler time constants (0: settle_s for all)
+    max_settle_s = 1.2
 
 For ``factor = "tube_material"`` the values are material names. Every key is checked: a malformed
 spec raises :class:`SpecError` naming the file and the key.
@@ -46,7 +48,7 @@ class SpecError(ValueError):
 _TOP_KEYS = {"name", "title", "factor", "values", "range", "loads_N", "direction", "fixed", "material",
              "frequencies", "run", "paper"}
 _FREQ_KEYS = {"grid_Hz", "start", "stop", "step", "refine_points"}
-_RUN_KEYS = {"settle_s", "n_measure", "steady_tol"}
+_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "settle_taus", "max_settle_s"}
 _RANGE_KEYS = {"start", "stop", "step", "num"}
 
 
@@ -76,7 +78,22 @@ class SweepSpec:
 
     def run_config(self, default: RunConfig) -> RunConfig:
         """``default`` with this spec's ``[run]`` settings."""
-        return dataclasses.replace(default, **dict(self.run)) if self.run else default
+        run = {k: v for k, v in self.run if k in ("settle_s", "n_measure", "steady_tol")}
+        return dataclasses.replace(default, **run) if run else default
+
+    def settling(self):
+        """The settling rule (:class:`jaxworm.sweep.Settling`); ``settle_taus = 0`` turns it off."""
+        from .sweep import DEFAULT_SETTLING
+
+        run = dict(self.run)
+        changes = {}
+        if "settle_taus" in run:
+            if run["settle_taus"] == 0:
+                return None
+            changes["taus"] = run["settle_taus"]
+        if "max_settle_s" in run:
+            changes["max_s"] = run["max_settle_s"]
+        return dataclasses.replace(DEFAULT_SETTLING, **changes) if changes else DEFAULT_SETTLING
 
 
 def _err(src: str, key: str, msg: str) -> SpecError:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from jaxworm import PROTOTYPE
 from jaxworm import sweep as sw
 from jaxworm.simulate import RunConfig
 from jaxworm.sweep_spec import PAPER_FIGURES, SpecError, load_spec, paper_specs, parse_spec
@@ -28,6 +29,7 @@ def small_cases():
 def run(tmp_path=None, **kw):
     kw.setdefault("chunk_points", 2)
     kw.setdefault("batch", 8)
+    kw.setdefault("settling", None)
     return sw.run_sweep(small_cases(), [300.0, 500.0], grid=GRID, refine_points=2, config=TINY, **kw)
 
 
@@ -60,7 +62,7 @@ def test_no_recompilation_between_chunks(reference):
     before = sw._own_step_kernel._cache_size()
     # another sweep of the same chunk shape: other designs, other loads, more chunks
     sw.run_sweep(sw.one_factor_cases("nut_support_thickness", [0.7, 1.4, 2.0]), [400.0, 600.0], grid=GRID,
-                 refine_points=2, config=TINY, chunk_points=2, batch=8)
+                 refine_points=2, config=TINY, chunk_points=2, batch=8, settling=None)
     assert sw._own_step_kernel._cache_size() == before
 
 
@@ -69,7 +71,7 @@ def test_each_run_uses_its_own_step():
     proto = sw.one_factor_cases("stack_length", [1.0])
     soft = sw.one_factor_cases("housing_thickness", [0.9])  # about the prototype's step
     stiff = sw.one_factor_cases("stack_diameter", [1.5])  # a much smaller step
-    kw = dict(grid=GRID, refine_points=0, config=TINY, chunk_points=2, batch=4)
+    kw = dict(grid=GRID, refine_points=0, config=TINY, chunk_points=2, batch=4, settling=None)
     alone = sw.run_sweep(proto + soft, [500.0], **kw)
     mixed = sw.run_sweep(proto + stiff, [500.0], **kw)
     assert mixed.speed_m_per_s[0] == alone.speed_m_per_s[0]
@@ -92,7 +94,7 @@ def test_store_of_another_sweep_is_not_reused(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         run(store=store, stop_after=1)
     res = sw.run_sweep(small_cases()[:2], [300.0], grid=GRID, refine_points=2, config=TINY, chunk_points=2,
-                       batch=8, store=store)
+                       batch=8, store=store, settling=None)
     assert res.info["chunks_resumed"] == 0
 
 
@@ -115,6 +117,8 @@ def test_refine_frequencies_add_new_points():
 def test_bad_inputs():
     with pytest.raises(ValueError, match="unknown design factor"):
         sw.run_sweep([sw.Case.of({"stack_lenght": 1.2})], [300.0], config=TINY)
+    with pytest.raises(ValueError, match="refine_points"):
+        sw.run_sweep(small_cases(), [300.0], config=TINY, refine_points=-1)
     with pytest.raises(ValueError, match="loads"):
         sw.run_sweep(small_cases(), [-1.0], config=TINY)
     with pytest.raises(ValueError, match="direction"):
@@ -188,7 +192,8 @@ def _cli(args, env):
 def test_cli_sweep_resumes_after_kill(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('name = "s"\nfactor = "stack_length"\nvalues = [0.8, 1.0, 1.2, 1.4]\nloads_N = [300, 500]\n'
-                    '[frequencies]\ngrid_Hz = [120, 180]\nrefine_points = 0\n[run]\nsettle_s = 0.01\nn_measure = 2\n')
+                    '[frequencies]\ngrid_Hz = [120, 180]\nrefine_points = 0\n'
+                    '[run]\nsettle_s = 0.01\nn_measure = 2\nsettle_taus = 0\n')
     env = dict(os.environ)
     args = ["sweep", str(spec), "--chunk-points", "1", "--workers", "1", "--no-plot"]
     killed, full = tmp_path / "killed.csv", tmp_path / "full.csv"
@@ -223,3 +228,24 @@ def test_cli_bad_spec(tmp_path):
                          cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 2
     assert "loads" in out.stderr and "unknown key" in out.stderr
+
+
+def test_settling_rule():
+    import jax
+
+    from jaxworm import derive
+    from jaxworm import factors as fct
+
+    m0 = jax.jit(derive)(PROTOTYPE)
+    tau0 = float(sw.coupler_time_constant(m0))
+    assert 0.01 < tau0 < 1.0
+    # a coupler wire of half the diameter is 16 x softer: 16 x the lag
+    m = jax.jit(derive)(fct.apply_factors(PROTOTYPE, {"coupler_wire_diameter": 0.5}))
+    assert float(sw.coupler_time_constant(m)) == pytest.approx(16 * tau0, rel=1e-9)
+    settle, ok = sw._settle_s(m0, 0.4, sw.DEFAULT_SETTLING)
+    assert float(settle) == pytest.approx(max(0.4, 5 * tau0)) and bool(ok)
+    settle, ok = sw._settle_s(m, 0.4, sw.DEFAULT_SETTLING)
+    assert float(settle) == pytest.approx(sw.DEFAULT_SETTLING.max_s) and not bool(ok)
+    spec = parse_spec(dict(GOOD, run={"settle_taus": 0}), "x.toml")
+    assert spec.settling() is None
+    assert parse_spec(GOOD, "x.toml").settling() == sw.DEFAULT_SETTLING

@@ -22,8 +22,8 @@ from ._common import Progress, UsageError, nonnegative_float, output_path, posit
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=positive_int, default=None, metavar="K",
                    help="worker processes, each pinned to one core (default: every core this process may use)")
-    p.add_argument("--chunk-points", type=positive_int, default=32, metavar="P",
-                   help="(design, load) points per chunk, the unit of work and of resuming (default 32)")
+    p.add_argument("--chunk-points", type=positive_int, default=64, metavar="P",
+                   help="(design, load) points per chunk, the unit of work and of resuming (default 64)")
     p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
                    help="simulated seconds of settling before speed is measured (default: the spec's, "
                    "else the sweep default)")
@@ -113,7 +113,7 @@ def cmd_sweep(args) -> int:
     t0 = time.perf_counter()
     res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
                        chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                       progress=Progress(f"sweep {spec.name}"))
+                       progress=Progress(f"sweep {spec.name}"), settling=spec.settling())
     wall = time.perf_counter() - t0
     rows = res.rows()
     write_csv(rows, args.out)
@@ -152,16 +152,16 @@ def cmd_study(args) -> int:
         cfg = _config(args, spec.run_config(sw.SWEEP_CONFIG))
         grid = tuple(spec.grid_Hz or sw.DEFAULT_GRID_HZ)
         refine = sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points
-        groups.setdefault((spec.loads_N, spec.direction, cfg, grid, refine), []).append(spec)
+        groups.setdefault((spec.loads_N, spec.direction, cfg, grid, refine, spec.settling()), []).append(spec)
     tables, titles, total_steps, compute_s, workers = {}, {}, 0, 0.0, 1
-    for g, ((loads, direction, cfg, grid, refine), members) in enumerate(groups.items()):
+    for g, ((loads, direction, cfg, grid, refine, settling), members) in enumerate(groups.items()):
         cases = [c for spec in members for c in spec.cases()]
         store = out / ".chunks" / f"group{g}"
         if args.fresh and store.exists():
             sw.ChunkStore(store, "", 0).remove()
         res = sw.run_sweep(cases, loads, direction, grid=grid, refine_points=refine, config=cfg,
                            chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                           progress=Progress(f"study ({len(members)} figures)"))
+                           progress=Progress(f"study ({len(members)} figures)"), settling=settling)
         total_steps += res.info["simulated_steps"]
         compute_s += res.info["compute_s"]
         workers = max(workers, res.info["workers"])
