@@ -1,0 +1,195 @@
+"""Throughput of the batched JAX path against the SciPy reference, per simulation, at matched accuracy.
+
+    python benchmarks/bench_throughput.py            # batches 1..4096, four operating points
+    python benchmarks/bench_throughput.py --quick    # a short version (~2 min)
+
+JAX: :func:`jaxworm.simulate.evaluate` on batches of 1 to 4096 operating points (the four points of
+``jaxworm validate``, repeated), every batch the same run length; for each batch size the first call
+(compilation plus one run) is timed apart and dropped, then the median of ``--repeats`` calls is taken
+(``evaluate`` returns numpy arrays, so every call has finished when it returns). The reference
+(:func:`jaxworm.reference.simulate_reference`) runs each point once per solver setting, on the same
+protocol and window, after one dropped warm-up run; its per-simulation time is the median over the
+points. Accuracy: the error in steady mean speed of every setting (and of jaxworm at its default step)
+against a tight reference (LSODA, rtol 1e-10, absolute tolerances 1e-4 of the defaults), relative to
+the speed or to 0.1 mm/s, whichever is larger (a point at stall moves a few um/s). Matched
+accuracy: the fastest reference setting whose largest error over the points is no larger than
+jaxworm's. Results: ``results/benchmarks/throughput[_quick].csv`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _machine as mc  # noqa: E402
+
+TIGHT = {"method": "LSODA", "rtol": 1e-10, "atol_scale": 1e-4}
+DEFAULT_SETTINGS = "RK45:1e-3,RK45:1e-4,RK45:1e-5,LSODA:1e-4,LSODA:1e-6"
+
+
+def parse(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="short runs, batches up to 256, two points")
+    p.add_argument("--batches", default=None, help="batch sizes, comma separated (default 1,4,...,4096)")
+    p.add_argument("--repeats", type=int, default=None, help="timed calls per batch size after the dropped first")
+    p.add_argument("--settle", type=float, default=None, help="settling time (s) of every run (default 0.05)")
+    p.add_argument("--measure-periods", type=int, default=None, help="periods of the speed window (default 8)")
+    p.add_argument("--settings", default=None,
+                   help=f"reference solver settings METHOD:RTOL, comma separated (default {DEFAULT_SETTINGS})")
+    p.add_argument("--devices", type=int, default=None, help="CPU devices for jax (default: every core)")
+    p.add_argument("--out-dir", type=Path, default=mc.RESULTS)
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    ndev = mc.use_host_devices(args.devices)
+    import numpy as np
+
+    import jaxworm
+    from jaxworm import integrator, reference
+    from jaxworm.model import derive, direction_weight
+    from jaxworm.simulate import RunConfig, broadcast_design, evaluate
+
+    quick = args.quick
+    batches = ([int(b) for b in args.batches.split(",")] if args.batches
+               else [1, 16, 256] if quick else [1, 4, 16, 64, 256, 1024, 4096])
+    repeats = args.repeats or (2 if quick else 3)
+    settle = args.settle if args.settle is not None else (0.01 if quick else 0.05)
+    n_measure = args.measure_periods or (4 if quick else 8)
+    settings = [(s.split(":")[0], float(s.split(":")[1]))
+                for s in (args.settings or ("RK45:1e-4,LSODA:1e-6" if quick else DEFAULT_SETTINGS)).split(",")]
+    points = [mc.POINTS[1], mc.POINTS[2]] if quick else list(mc.POINTS)
+    suffix = "_quick" if quick else ""
+
+    info = mc.describe()
+    print("machine:", mc.machine_line(info), flush=True)
+    config = RunConfig(settle_s=settle, n_measure=n_measure)
+    f_low = min(f for _, _, f in points)
+    print(f"protocol: settle {settle} s, speed over {n_measure} periods; every run as long as the "
+          f"{f_low:g} Hz point", flush=True)
+
+    # --- jax, batched -------------------------------------------------------------------------------
+    rows, jax_rows = [], []
+    speeds_jax = None
+    for b in batches:
+        idx = np.arange(b) % len(points)
+        push = np.array([direction_weight(points[i][0]) for i in idx])
+        load = np.array([points[i][1] for i in idx])
+        freq = np.array([points[i][2] for i in idx])
+        call = (broadcast_design(jaxworm.PROTOTYPE, b), push, load, freq, config)
+        kw = {"chunk_size": b, "min_frequency_Hz": f_low}
+        res, first = mc.timed(evaluate, *call, **kw)
+        walls = [mc.timed(evaluate, *call, **kw)[1] for _ in range(repeats)]
+        run = mc.median(walls)
+        n_steps, dt = int(res["n_steps"]), float(res["dt_s"])
+        row = {"kind": "jax", "batch": b, "devices": ndev, "n_steps": n_steps, "dt_s": dt,
+               "simulated_s": n_steps * dt, "per_simulated_s": run / b / (n_steps * dt),
+               "first_call_s": first, "compile_s": max(first - run, 0.0),
+               "run_s": run, "per_sim_s": run / b, "sims_per_s": b / run, "steps_per_s": b * n_steps / run,
+               "load_average": mc.load_now()}
+        rows.append(row)
+        jax_rows.append(row)
+        if b >= len(points):
+            speeds_jax = res["speed_m_per_s"][: len(points)]
+        print(f"jax batch {b:5d}: compile {row['compile_s']:6.1f} s, run {run:8.3f} s, "
+              f"{row['sims_per_s']:9.2f} sims/s, {row['steps_per_s']:.3g} sim-steps/s", flush=True)
+    if speeds_jax is None:
+        res = evaluate(broadcast_design(jaxworm.PROTOTYPE, len(points)),
+                       np.array([direction_weight(d) for d, _, _ in points]), np.array([p[1] for p in points]),
+                       np.array([p[2] for p in points]), config, min_frequency_Hz=f_low)
+        speeds_jax = res["speed_m_per_s"]
+
+    # --- reference --------------------------------------------------------------------------------------
+    models = [reference.model_floats(derive(jaxworm.PROTOTYPE, d)) for d, _, _ in points]
+    periods = [n_steps // integrator.steps_per_period(f, dt) for _, _, f in points]
+    reference.simulate_reference(models[0], points[0][1], points[0][2], n_periods=2, n_measure=2)  # warm-up
+    tight = []
+    for (d, load, f), p, k in zip(points, models, periods, strict=True):
+        r = reference.simulate_reference(p, load, f, n_periods=k, n_measure=n_measure, **TIGHT)
+        tight.append(r.speed_m_per_s)
+        print(f"tight reference {d} {load:g} N {f:g} Hz: {1e3 * r.speed_m_per_s:.6f} mm/s ({r.wall_s:.1f} s)",
+              flush=True)
+    err_jax = [mc.speed_error(v, t) for v, t in zip(speeds_jax, tight, strict=True)]
+    for (d, load, f), e in zip(points, err_jax, strict=True):
+        rows.append({"kind": "jax_error", "point": f"{d} {load:g} N {f:g} Hz", "dt_s": dt, "max_error": e})
+    ref_rows = []
+    for method, rtol in settings:
+        walls, errs, nfev = [], [], []
+        for (_, load, f), p, k, t in zip(points, models, periods, tight, strict=True):
+            r = reference.simulate_reference(p, load, f, n_periods=k, n_measure=n_measure, method=method,
+                                             rtol=rtol, atol_scale=rtol / reference.DEFAULT_RTOL)
+            walls.append(r.wall_s)
+            errs.append(mc.speed_error(r.speed_m_per_s, t) if r.success else float("inf"))
+            nfev.append(r.nfev)
+        sim_s = float(np.mean([k / f for (_, _, f), k in zip(points, periods, strict=True)]))
+        row = {"kind": "reference", "method": method, "rtol": rtol, "per_sim_s": mc.median(walls),
+               "per_simulated_s": mc.median([w_ / (k / f) for w_, k, (_, _, f) in zip(walls, periods, points,
+                                                                                     strict=True)]),
+               "sims_per_s": 1.0 / mc.median(walls), "simulated_s": sim_s, "rhs_evals": int(np.median(nfev)),
+               "max_error": max(errs), "errors": ";".join(f"{e:.3g}" for e in errs), "load_average": mc.load_now()}
+        rows.append(row)
+        ref_rows.append(row)
+        print(f"reference {method} rtol {rtol:g}: {row['per_sim_s']:.2f} s per simulation, "
+              f"{row['rhs_evals']} RHS evaluations, largest speed error {row['max_error']:.2e}", flush=True)
+
+    # --- summary ---------------------------------------------------------------------------------------
+    e_jax = max(err_jax)
+    best_jax = min(jax_rows, key=lambda r: r["per_sim_s"])
+    big_jax = max(jax_rows, key=lambda r: r["batch"])
+    matched = [r for r in ref_rows if r["max_error"] <= e_jax]
+    match = min(matched, key=lambda r: r["per_sim_s"]) if matched else min(ref_rows, key=lambda r: r["max_error"])
+    lsoda = next((r for r in ref_rows if r["method"] == reference.DEFAULT_METHOD
+                  and r["rtol"] == reference.DEFAULT_RTOL), None)
+    summary = {
+        "jax_error": e_jax, "jax_best_batch": best_jax["batch"], "jax_best_per_sim_s": best_jax["per_sim_s"],
+        "matched_setting": f"{match['method']} rtol {match['rtol']:g}", "matched_per_sim_s": match["per_sim_s"],
+        "matched_error": match["max_error"], "matched_is_as_accurate": bool(matched),
+        "ratio_best_batch": match["per_sim_s"] / best_jax["per_sim_s"],
+        "ratio_largest_batch": match["per_sim_s"] / big_jax["per_sim_s"],
+        "ratio_vs_validate_setting": (lsoda["per_sim_s"] / best_jax["per_sim_s"]) if lsoda else None,
+    }
+    for k, v in summary.items():
+        print(f"{k}: {v}")
+    print(f"=> at matched accuracy the batched JAX path (batch {best_jax['batch']}) is "
+          f"{summary['ratio_best_batch']:.0f} x faster per simulation than solve_ivp ({summary['matched_setting']}); "
+          f"{summary['ratio_largest_batch']:.0f} x at batch {big_jax['batch']}", flush=True)
+
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    mc.write_csv(args.out_dir / f"throughput{suffix}.csv", rows)
+    md = [f"# Throughput{' (quick)' if quick else ''}", "", f"Machine: {mc.machine_line(info)}.", "",
+          f"Protocol: the points {', '.join(f'{d} {ld:g} N {f:g} Hz' for d, ld, f in points)}; settle "
+          f"{settle} s, speed over {n_measure} periods, every run {n_steps} steps of {dt:.3g} s "
+          f"({n_steps * dt:.3f} s simulated). JAX: first call (compile + run) dropped, median of {repeats}; "
+          f"`evaluate` over {ndev} CPU device(s) (a batch of 1 is padded to {ndev}). Reference: one run "
+          "per point after a dropped warm-up, median over points.", "",
+          mc.markdown_table(["batch", "compile s", "run s", "s per sim", "s per simulated s", "sims/s",
+                             "sim-steps/s", "load avg"],
+                            [[r["batch"], mc.fmt(r["compile_s"]), mc.fmt(r["run_s"]), mc.fmt(r["per_sim_s"]),
+                              mc.fmt(r["per_simulated_s"]), mc.fmt(r["sims_per_s"]), mc.fmt(r["steps_per_s"]),
+                              r["load_average"]]
+                             for r in jax_rows]), "",
+          mc.markdown_table(["solve_ivp", "rtol", "s per sim", "s per simulated s", "RHS evals",
+                             "largest speed error", "errors per point", "jax (best batch) x faster"],
+                            [[r["method"], mc.fmt(r["rtol"]), mc.fmt(r["per_sim_s"]), mc.fmt(r["per_simulated_s"]),
+                              r["rhs_evals"], mc.fmt(r["max_error"]), r["errors"],
+                              mc.fmt(r["per_sim_s"] / best_jax["per_sim_s"])]
+                             for r in ref_rows]), "",
+          f"jaxworm at its default step ({dt:.3g} s): largest speed error {e_jax:.2g} (per point "
+          f"{';'.join(f'{e:.3g}' for e in err_jax)}) against the tight reference ({TIGHT['method']} rtol "
+          f"{TIGHT['rtol']:g}); errors are relative to the speed or 0.1 mm/s, whichever is larger.", "",
+          f"**Matched accuracy**: {summary['matched_setting']} (error {match['max_error']:.2g}"
+          f"{'' if matched else ', no setting tested was as loose as jaxworm'}) takes "
+          f"{match['per_sim_s']:.3g} s per simulation; the batched JAX path takes "
+          f"{best_jax['per_sim_s']:.3g} s at batch {best_jax['batch']}: **{summary['ratio_best_batch']:.0f} x** "
+          f"faster ({summary['ratio_largest_batch']:.0f} x at batch {big_jax['batch']}).", ""]
+    (args.out_dir / f"throughput{suffix}.md").write_text("\n".join(md))
+    print(f"wrote {args.out_dir / f'throughput{suffix}.csv'} and .md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
