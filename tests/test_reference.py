@@ -15,6 +15,7 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 import jaxworm
 from jaxworm import integrator, reference, stack
@@ -71,6 +72,62 @@ def test_reference_rhs_matches_the_jax_forces_in_the_continuous_limit(prototype,
         np.testing.assert_allclose(dy[12:24], acc, rtol=1e-5, atol=1e-6)
         dz = (np.array([float(z) for z in z_new]) - y[24:]) / dt
         np.testing.assert_allclose(dy[24:], dz, rtol=1e-4, atol=1e-9)
+
+
+def _elastic_energy(p, y):
+    """Kinetic plus elastic energy (J), written from the springs alone (constant k_se, no drive)."""
+    (y_a, y_m, y_b, y_s1, y_s2, y_d, y_h, y_t, th_d, th_h, ph_d, ph_h) = y[:12]
+    masses = [p[k] for k in ("m_A", "m_M", "m_B", "m_s1", "m_s2", "m_nut", "m_nut", "m_top", "J_nut", "J_nut",
+                             "J_rotor", "J_rotor")]
+    kinetic = 0.5 * sum(mi * vi**2 for mi, vi in zip(masses, y[12:24], strict=True))
+    w, k = p["push"], p["kse_coefficients"][0]
+    y_sup = w * y_a + (1 - w) * y_b
+    k_hold = 1 / (1 / p["k_hold"] + (1 - w) / p["k_section"])
+    k1, d1, k2 = p["thread_k1"], p["thread_delta1"], p["thread_k2"]
+
+    def flank(d):
+        if d <= 0:
+            return 0.0
+        return 0.5 * k1 * d**2 if d < d1 else 0.5 * k1 * d1**2 + k1 * d1 * (d - d1) + 0.5 * k2 * (d - d1) ** 2
+
+    lead = p["p_m_per_rad"]
+    return kinetic + (
+        0.5 * p["k_mount"] * y_a**2 + 0.5 * p["k_tube"] * ((y_a - y_m) ** 2 + (y_m - y_b) ** 2)
+        + 0.5 * p["k_screw"] * (y_s1 - y_s2) ** 2 + 0.5 * k / (1 + w * k / p["k_section"]) * (y_t - y_sup) ** 2
+        + 0.5 * p["k_face"] * max(y_t - y_d, 0) ** 2 + 0.5 * k_hold * max(y_sup - y_h, 0) ** 2
+        + flank(y_d - y_s1 + lead * th_d) + flank(y_h - y_s2 + lead * th_h)
+        + 0.5 * p["k_coupler"] * ((ph_d - th_d) ** 2 + (ph_h - th_h) ** 2))
+
+
+@pytest.mark.parametrize("direction", ["push", "pull"])
+def test_reference_conserves_energy_without_dissipation(prototype, direction):
+    """Damping, friction, motors, drive and load off: the reference's forces derive from the springs."""
+    p = reference.model_floats(jaxworm.derive(prototype, direction))
+    for k in [k for k in p if k.startswith("c_")]:
+        p[k] = 0.0
+    for k in ("thread_lugre", "face_lugre"):
+        p[k] = dict(p[k], mu_coulomb=0.0, mu_static=0.0, sigma0_per_m=0.0, sigma1_s_per_m=0.0, sigma2_s_per_m=0.0)
+    p["kse_coefficients"] = (p["kse_coefficients"][0],) + (0.0,) * 5
+    p.update(spline_friction_N=0.0, stall_torque_Nm=0.0, rated_torque_Nm=0.0, free_stroke_m=0.0)
+    lead = p["p_m_per_rad"]
+    y0 = np.zeros(reference.N_STATE)
+    # every contact starts loaded (the driving flank beyond its breakpoint), then the parts fly apart
+    y0[[5, 6, 7, 8, 9]] = [0.0, -1e-7, 1e-7, 3e-7 / lead, 3e-7 / lead]
+    y0[12:24] = [1e-2, -2e-2, 1e-2, -5e-2, 5e-2, 3e-2, -3e-2, 4e-2, 20.0, 20.0, 10.0, -10.0]
+    sol = solve_ivp(reference.make_rhs(p, 0.0, 100.0), (0.0, 1e-3), y0, method="DOP853", rtol=1e-11, atol=1e-16,
+                    max_step=5e-7, t_eval=np.linspace(0.0, 1e-3, 1001))
+    assert sol.success
+    energy = np.array([_elastic_energy(p, y) for y in sol.y.T])
+    assert np.ptp(energy) < 1e-8 * energy[0]
+    # every contact was both loaded and open, the driving flank on both branches
+    y = sol.y
+    y_sup = p["push"] * y[0] + (1 - p["push"]) * y[2]
+    gaps = {"face": y[7] - y[5], "hold": y_sup - y[6], "flank_d": y[5] - y[3] + lead * y[8],
+            "flank_h": y[6] - y[4] + lead * y[9]}
+    for name, g in gaps.items():
+        assert np.any(g > 0) and np.any(g < 0), name
+    assert np.any((gaps["flank_d"] > 0) & (gaps["flank_d"] < p["thread_delta1"]))
+    assert np.any(gaps["flank_d"] > p["thread_delta1"])
 
 
 def test_reference_protocol_matches_jaxworm(prototype):
