@@ -38,7 +38,6 @@ import numpy as np
 import jaxworm as jw
 from jaxworm import gradients as G
 from jaxworm import integrator, stack
-from jaxworm import model as mdl
 from jaxworm.simulate import DEFAULT_FREQUENCIES_HZ, choose_time_step, peak_over_frequency
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,7 +64,7 @@ def _bytes(compiled) -> int:
 def _rev_speed(theta, load, *, base, n_int, dt_max, n_steps, n_measure, segment, remat):
     """Speed of one run as a scalar of theta (factors + frequency): the reverse-mode test function."""
     fmap = G.FactorMap()
-    m, dt, stroke = G._prep(base, theta, 1.0, fmap, n_int)
+    m, dt, stroke, s0 = G._prep(base, theta, 1.0, fmap, n_int)
     periods = n_steps // n_int
     j1 = periods * n_int - 1
     j0 = (periods - n_measure) * n_int - 1
@@ -84,7 +83,7 @@ def _rev_speed(theta, load, *, base, n_int, dt_max, n_steps, n_measure, segment,
 
     if remat:
         seg = jax.checkpoint(seg)
-    init = (mdl.initial_state(m), jnp.zeros(()), jnp.zeros(()))
+    init = (s0, jnp.zeros(()), jnp.zeros(()))
     (_, p0, p1), _ = jax.lax.scan(seg, init, jnp.arange(n_steps // segment))
     return (p1 - p0) * theta[-1] / n_measure
 

@@ -153,9 +153,10 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, dt_s: float, n
     out = {key: np.empty(n) for key in keys}
     for start in range(0, n, chunk_size):
         idx = np.minimum(np.arange(start, start + chunk_size), n - 1)
-        res = _values_kernel(_take(base, idx), jnp.asarray(theta[idx]),
-                             jnp.asarray(push[idx]), jnp.asarray(load[idx]), jnp.asarray(dtm[idx]),
-                             config.steady_tol, to_design=to_design, n_steps=n_steps, n_measure=config.n_measure)
+        args = _spread((_take(base, idx), jnp.asarray(theta[idx]), jnp.asarray(push[idx]), jnp.asarray(load[idx]),
+                        jnp.asarray(dtm[idx])))
+        res = _values_kernel(*args, config.steady_tol, to_design=to_design, n_steps=n_steps,
+                             n_measure=config.n_measure)
         take = min(chunk_size, n - start)
         for key, val in zip(keys, res):
             out[key][start:start + take] = np.asarray(val)[:take]
@@ -166,6 +167,16 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, dt_s: float, n
 
 def _take(tree, idx):
     return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[idx], tree)
+
+
+def _spread(args):
+    """Place batch arrays across the local devices (the CLI exposes one per core), as evaluate does."""
+    devices = jax.local_devices()
+    lead = jax.tree_util.tree_leaves(args)[0].shape[0]
+    if len(devices) < 2 or lead % len(devices):
+        return args
+    mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+    return jax.device_put(args, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch")))
 
 
 def _usable(status):
@@ -252,11 +263,15 @@ def _probe_start() -> np.ndarray:
 
 
 def _prep(base, theta, push, to_design, n_int):
-    """(model, dt, stroke) of a point from its parameter vector (the frequency last)."""
+    """(model, dt, stroke, initial state) of a point from its parameter vector (the frequency last).
+
+    The initial state belongs here: its couplers start wound to stall torque / coupler rate, which
+    depends on the design, so its tangent is not zero.
+    """
     f = theta[-1]
     m = mdl.derive(to_design(base, theta[:-1]), push)
     stroke = stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f)
-    return m, 1.0 / (f * n_int), stroke
+    return m, 1.0 / (f * n_int), stroke, mdl.initial_state(m)
 
 
 def _pathwise_point(base, theta, push, load_N, dt_max, probe, steady_tol, *, to_design, n_steps, n_measure,
@@ -267,13 +282,13 @@ def _pathwise_point(base, theta, push, load_N, dt_max, probe, steady_tol, *, to_
     n_int = integrator.steps_in_period(theta[-1], dt_max)  # an integer: no tangent, N held fixed
     nf = n_int.astype(dtype)
     eye = jnp.eye(k, dtype=dtype)
-    prep, dprep = jax.vmap(lambda e: jax.jvp(lambda th: _prep(base, th, push, to_design, n_int), (theta,), (e,)),
-                           out_axes=(None, 0))(eye)
-    m, dt, stroke = prep
-    # one more lane: the growth probe, with no parameter tangent
-    dprep = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.zeros((1,) + x.shape[1:], x.dtype)]), dprep)
-    s0 = mdl.initial_state(m)
-    ds0 = mdl.State(*[jnp.zeros(k + 1, dtype).at[k].set(probe[i]) for i in range(len(mdl.State._fields))])
+    (m, dt, stroke, s0), (dm, ddt, dstroke, ds0) = jax.vmap(
+        lambda e: jax.jvp(lambda th: _prep(base, th, push, to_design, n_int), (theta,), (e,)), out_axes=(None, 0))(eye)
+    prep = (m, dt, stroke)
+    # one more lane: the growth probe, with no parameter tangent and a random start
+    dprep = jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.zeros((1,) + x.shape[1:], x.dtype)]),
+                                   (dm, ddt, dstroke))
+    ds0 = mdl.State(*[jnp.concatenate([ds0[i], probe[i][None]]) for i in range(len(mdl.State._fields))])
 
     keep = n_measure + 1
     periods = n_steps // n_int
@@ -354,9 +369,9 @@ def pathwise(base: Design, theta, push, load_N, *, to_design, dt_s: float, n_ste
     parts = []
     for start in range(0, n, chunk_size):
         idx = np.minimum(np.arange(start, start + chunk_size), n - 1)
-        res = _pathwise_kernel(_take(base, idx), jnp.asarray(theta[idx]),
-                               jnp.asarray(push[idx]), jnp.asarray(load[idx]), dt_s, probe, config.steady_tol,
-                               to_design=to_design, n_steps=n_steps, n_measure=config.n_measure, segment=segment)
+        args = _spread((_take(base, idx), jnp.asarray(theta[idx]), jnp.asarray(push[idx]), jnp.asarray(load[idx])))
+        res = _pathwise_kernel(*args, dt_s, probe, config.steady_tol, to_design=to_design, n_steps=n_steps,
+                               n_measure=config.n_measure, segment=segment)
         take = min(chunk_size, n - start)
         parts.append({key: np.asarray(val)[:take] for key, val in res.items()})
     out = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
