@@ -1,0 +1,462 @@
+"""``jaxworm grad``, ``optimize``, ``calibrate`` and ``pareto``: gradients and gradient-based design."""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ._common import (
+    UsageError,
+    add_direction,
+    add_run_options,
+    frequencies_arg,
+    loads_arg,
+    nonnegative_float,
+    output_path,
+    positive_float,
+    positive_int,
+    run_config,
+)
+
+GRAD_COLUMNS = ("factor", "factor_value", "load_N", "power_density_W_per_kg", "d_power_density_d_factor",
+                "finite_difference", "rel_diff")
+
+
+def _settings(args):
+    """(factors dict, material) from repeated --set FACTOR=VALUE (checked against the physical limits)."""
+    from jaxworm.factors import design_from_settings, parse_setting
+
+    factors, material = {}, None
+    for text in args.set or []:
+        name, value = parse_setting(text)
+        if name == "tube_material":
+            material = str(value)
+        else:
+            factors[name] = float(value)
+    design_from_settings(args.set)  # raises ValueError naming every problem
+    return factors, material
+
+
+def _add_set(p):
+    p.add_argument("--set", action="append", default=[], metavar="FACTOR=VALUE",
+                   help="start from a modified design: a design-factor multiplier on the prototype "
+                   "(e.g. stack_length=1.2, tube_material=2A12); repeatable")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("grad", help="gradient of power density in the design factors",
+                       description="Gradient of the peak power density (over drive frequency) in the eight "
+                       "continuous design factors at each load, by the envelope theorem at the peak frequency, "
+                       "with a second central difference as a check. The default derivative is a central "
+                       "difference of relative step 1e-2 (the slope of the smoothed speed); --method pathwise "
+                       "gives forward-mode autodiff of the run instead (exact for the discrete run, but see "
+                       "jaxworm.gradients for why it is not the design slope).")
+    p.add_argument("--load", type=loads_arg, required=True, metavar="N", help="load(s) in N, e.g. 500 or 300,500,700")
+    _add_set(p)
+    add_direction(p)
+    p.add_argument("--method", choices=("fd", "pathwise"), default="fd", help="derivative (default fd)")
+    p.add_argument("--rel-step", type=positive_float, default=1e-2, metavar="H",
+                   help="relative step of the fd derivative (default 1e-2)")
+    p.add_argument("--check-step", type=positive_float, default=None, metavar="H",
+                   help="relative step of the check difference (default 3e-3 for fd, 1e-2 for pathwise)")
+    p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
+                   help="coarse frequency grid of the peak search, Hz (default 40:300:20)")
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv")
+    add_run_options(p)
+    p.set_defaults(func=_grad)
+
+    p = sub.add_parser("optimize", help="maximise power density with Adam (optax)",
+                       description="Maximise power density at one load over the continuous design factors "
+                       "inside bounds and the drive frequency, for each tube material, optionally under a "
+                       "stall-load or mass constraint (augmented Lagrangian); then verify the optimum by a "
+                       "plain peak-over-frequency simulation next to the prototype and the best point of a "
+                       "Latin-hypercube sweep of the same number of simulated runs.")
+    p.add_argument("--load", type=positive_float, default=500.0, metavar="N", help="load in N (default 500)")
+    p.add_argument("--material", default=None, metavar="NAME",
+                   help="one tube material (default: every known material, each optimised)")
+    p.add_argument("--bounds", action="append", default=[], metavar="FACTOR=LO:HI",
+                   help="search range of a factor (repeatable; defaults in jaxworm.optimize.DEFAULT_BOUNDS)")
+    p.add_argument("--factors", default=None, metavar="LIST",
+                   help="comma-separated factors to optimise (default: all eight continuous ones)")
+    p.add_argument("--constraint", action="append", default=[], metavar="EXPR",
+                   help="stall_load>=N or mass<=KG (repeatable)")
+    p.add_argument("--iterations", type=positive_int, default=40, metavar="K", help="Adam iterations (default 40)")
+    p.add_argument("--lr", type=positive_float, default=0.15, metavar="ETA",
+                   help="Adam learning rate in the sigmoid-reparametrised variables (default 0.15, cosine decay)")
+    p.add_argument("--sweep-budgets", default="1", metavar="LIST",
+                   help="sweep budgets as multiples of the optimiser's simulated runs (default 1)")
+    p.add_argument("--seed", type=int, default=0)
+    add_direction(p)
+    p.add_argument("--out", type=output_path, required=True, metavar="F.json")
+    p.add_argument("--plot", type=output_path, default=None, metavar="F.png",
+                   help="PNG of the optimisation path (default: next to --out)")
+    add_run_options(p)
+    p.set_defaults(func=_optimize)
+
+    p = sub.add_parser("calibrate", help="fit [est.] parameters to measured speeds",
+                       description="Fit estimated Design fields (log space, Levenberg-Marquardt with "
+                       "difference Jacobians) to measured speeds in a CSV with columns direction,load_N,"
+                       "frequency_Hz,speed_mm_s; report fitted values, standard errors, correlations and "
+                       "residuals. --make-data writes such a CSV from the model itself instead.")
+    p.add_argument("--data", type=Path, default=None, metavar="F.csv", help="measured data to fit")
+    p.add_argument("--params", default=None, metavar="LIST",
+                   help="comma-separated Design fields to fit (default husm_drive_level,husm_speed_level,"
+                   "bond_layer_stiffness_N_per_m)")
+    p.add_argument("--start", action="append", default=[], metavar="FIELD=VALUE", help="starting value (repeatable)")
+    p.add_argument("--iterations", type=positive_int, default=12, metavar="K")
+    p.add_argument("--out", type=output_path, default=None, metavar="F.json", help="fit report (JSON)")
+    p.add_argument("--make-data", type=output_path, default=None, metavar="F.csv",
+                   help="write synthetic data from the model (prototype with --truth changes) and exit")
+    p.add_argument("--truth", action="append", default=[], metavar="FIELD=VALUE",
+                   help="with --make-data: Design fields of the design that produces the data (repeatable)")
+    p.add_argument("--loads", type=loads_arg, default=np.array([300.0, 500.0, 700.0]), metavar="LIST",
+                   help="with --make-data: loads in N (default 300,500,700)")
+    p.add_argument("--frequencies", type=frequencies_arg, default=np.array([60.0, 100.0, 140.0, 180.0, 220.0]),
+                   metavar="LIST", help="with --make-data: frequencies in Hz (default 60,100,140,180,220)")
+    p.add_argument("--noise", type=nonnegative_float, default=0.0, metavar="REL",
+                   help="with --make-data: relative Gaussian noise on the speeds (e.g. 0.02)")
+    p.add_argument("--seed", type=int, default=0)
+    add_direction(p)
+    add_run_options(p)
+    p.set_defaults(func=_calibrate)
+
+    p = sub.add_parser("pareto", help="Pareto front of power density against stall load",
+                       description="Latin-hypercube sample of the continuous factors (per tube material), "
+                       "peak power density at --load and the stall load from the peak speed over --stall-loads; "
+                       "writes every sample with its Pareto flag and a plot of the front.")
+    p.add_argument("--load", type=positive_float, default=500.0, metavar="N")
+    p.add_argument("--samples", type=positive_int, default=64, metavar="K", help="designs per material (default 64)")
+    p.add_argument("--materials", default="45_steel,2A12", metavar="LIST")
+    p.add_argument("--stall-loads", type=loads_arg, default=np.array([700.0, 1000.0, 1400.0, 2000.0]),
+                   metavar="LIST", help="loads (N) that bracket the stall load (default 700,1000,1400,2000)")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="sweep worker processes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--optimum", type=Path, default=None, metavar="F.json", help="mark an optimize result on the plot")
+    add_direction(p)
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv")
+    p.add_argument("--plot", type=output_path, default=None, metavar="F.png")
+    p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
+                   help="settling time (default: the sweep engine's)")
+    p.set_defaults(func=_pareto)
+
+
+# --------------------------------------------------------------------------------------------------
+
+
+def _grad(args) -> int:
+    from jaxworm import gradients as grd
+    from jaxworm.factors import apply_factors
+    from jaxworm.model import direction_weight
+
+    factors, material = _settings(args)
+    cfg = run_config(args)
+    check = args.check_step or (3e-3 if args.method == "fd" else 1e-2)
+    t = time.perf_counter()
+    res = grd.peak_gradients(args.load, factors, material=material, direction=args.direction, config=cfg,
+                             frequencies_Hz=args.frequencies, method=args.method,
+                             **({"rel_step": args.rel_step} if args.method == "fd" else {}))
+    base = grd._base_batch(None, len(args.load))
+    if material is not None:
+        base = apply_factors(base, None, material)
+    chk = grd.central_differences(base, res["theta"], direction_weight(args.direction), res["load_N"],
+                                  to_design=grd.FactorMap(), dt_s=res["dt_s"], n_steps=res["n_steps"],
+                                  rel_step=check, config=cfg)
+    rows = []
+    for i, load in enumerate(res["load_N"]):
+        for j, name in enumerate(res["names"]):
+            g, c = float(res["d_power_density"][i, j]), float(chk["d_power_density"][i, j])
+            rows.append({"factor": name, "factor_value": float(res["theta"][i, j]), "load_N": float(load),
+                         "power_density_W_per_kg": float(res["power_density_W_per_kg"][i]),
+                         "d_power_density_d_factor": g, "finite_difference": c,
+                         "rel_diff": (g - c) / abs(c) if c != 0 else float("nan")})
+    with open(args.out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=GRAD_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    print(f"{args.method} derivative (rel. step {args.rel_step:g}) vs central difference (step {check:g}); "
+          f"peak frequencies {', '.join(f'{f:g}' for f in res['theta'][:, -1])} Hz; "
+          f"{time.perf_counter() - t:.0f} s")
+    print(f"{'factor':24s} {'value':>8s} {'load':>6s} {'PD W/kg':>8s} {'dPD/dx':>10s} {'FD':>10s} {'rel':>8s}")
+    for r in rows:
+        print(f"{r['factor']:24s} {r['factor_value']:8.4g} {r['load_N']:6.0f} {r['power_density_W_per_kg']:8.4f} "
+              f"{r['d_power_density_d_factor']:10.4g} {r['finite_difference']:10.4g} {r['rel_diff']:8.2%}")
+    if args.method == "pathwise":
+        print("pathwise growth per period:", ", ".join(f"{g:.3g}" for g in res["growth_per_period"]))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _parse_bounds(items):
+    out = {}
+    for text in items:
+        name, sep, rng = text.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            out[name.strip().replace("-", "_")] = (float(lo), float(hi))
+        except ValueError:
+            raise UsageError(f"a bound is FACTOR=LO:HI, got {text!r}") from None
+        if not sep or not sep2:
+            raise UsageError(f"a bound is FACTOR=LO:HI, got {text!r}")
+    return out
+
+
+def _parse_constraints(items):
+    kw = {}
+    for text in items:
+        t = text.replace(" ", "")
+        if t.startswith("stall_load>="):
+            kw["min_stall_load_N"] = float(t.split(">=", 1)[1])
+        elif t.startswith("mass<="):
+            kw["max_mass_kg"] = float(t.split("<=", 1)[1])
+        else:
+            raise UsageError(f"unknown constraint {text!r}: use stall_load>=N or mass<=KG")
+    return kw
+
+
+def _optimize(args) -> int:
+    from jaxworm import factors as fct
+    from jaxworm import optimize as opt
+
+    bounds = dict(opt.DEFAULT_BOUNDS)
+    user = _parse_bounds(args.bounds)
+    bounds.update(user)
+    if args.factors:
+        names = [n.strip() for n in args.factors.split(",") if n.strip()]
+        bad = [n for n in names if n not in fct.CONTINUOUS_FACTORS]
+        if bad:
+            raise UsageError(f"unknown factor(s) {bad}; known: {', '.join(fct.CONTINUOUS_FACTORS)}")
+        bounds = {n: bounds[n] for n in names}
+    try:
+        budgets = [float(b) for b in args.sweep_budgets.split(",")]
+    except ValueError:
+        raise UsageError("--sweep-budgets is a comma-separated list of numbers") from None
+    problem = opt.Problem.make(bounds, load_N=args.load, material=args.material, direction=args.direction,
+                               config=run_config(args), **_parse_constraints(args.constraint))
+
+    def log(row):
+        xs = " ".join(f"{n[:6]}={row[n]:.3f}" for n in problem.names)
+        extra = f" stall v={1e3 * row['stall_speed_m_per_s']:.3f} mm/s" if "stall_speed_m_per_s" in row else ""
+        print(f"[{row['material']}] it {row['iteration']:3d} PD {row['power_density_W_per_kg']:.4f} W/kg "
+              f"f {row['frequency_Hz']:.1f} Hz m {row['mass_kg']:.3f} kg {row['status']}{extra} | {xs}", flush=True)
+
+    t = time.perf_counter()
+    res = opt.optimize_all(problem, iterations=args.iterations, learning_rate=args.lr, sweep_factors=budgets,
+                           seed=args.seed, log=log)
+    res["seconds"] = time.perf_counter() - t
+    args.out.write_text(json.dumps(res, indent=1, default=_json_default))
+    plot = args.plot or args.out.with_suffix(".png")
+    _plot_path(res, plot)
+    print(f"\nplain peak-over-frequency verification at {args.load:g} N ({res['seconds']:.0f} s in all):")
+    print(f"{'design':28s} {'PD W/kg':>8s} {'f* Hz':>6s} {'mass kg':>8s} {'status':>10s}")
+    for v in res["verified"]:
+        print(f"{v['label']:28s} {v['power_density_W_per_kg']:8.4f} {v['peak_frequency_Hz']:6.0f} {v['mass_kg']:8.3f} "
+              f"{v['status']:>10s}" + (f"  stall-load speed {v['stall_load_speed_mm_s']:.3f} mm/s"
+                                       if "stall_load_speed_mm_s" in v else ""))
+    if res["reading"]:
+        print("\nwhat the optimum says:")
+        for line in res["reading"]:
+            print("  " + line)
+    print(f"wrote {args.out} and {plot}")
+    return 0
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    return str(x)
+
+
+def _plot_path(res, path):
+    from jaxworm.plotting import plt
+
+    mats = res["materials"]
+    names = list(res["problem"]["bounds"])
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    proto = next((v for v in res["verified"] if v["label"] == "prototype"), None)
+    for i, (mat, r) in enumerate(mats.items()):
+        it = [row["iteration"] for row in r["path"]]
+        pd = [row["power_density_W_per_kg"] for row in r["path"]]
+        line, = ax.plot(it, pd, "-o", ms=3, label=f"{mat} (Adam)")
+        for sw in r["sweeps"]:
+            if sw["best"] is not None:
+                ax.axhline(sw["best"]["power_density_W_per_kg"], color=line.get_color(), ls=":", lw=1,
+                           label=f"{mat} LHS best ({sw['runs']} runs)")
+        if i == 0:
+            for j, n in enumerate(names):
+                ax2.plot(it, [row[n] for row in r["path"]], label=n, color=f"C{j}")
+        else:
+            for j, n in enumerate(names):
+                ax2.plot(it, [row[n] for row in r["path"]], color=f"C{j}", alpha=0.35, lw=0.8)
+    if proto is not None:
+        ax.axhline(proto["power_density_W_per_kg"], color="k", ls="--", lw=1, label="prototype (peak)")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("power density at the iterate's frequency (W/kg)")
+    ax.set_title(f"power density at {res['problem']['load_N']:g} N")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    ax2.set_xlabel("iteration")
+    ax2.set_ylabel("factor")
+    ax2.set_title(f"factors ({list(mats)[0]} solid, other materials faint)")
+    ax2.legend(fontsize=7, ncol=2)
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _calibrate(args) -> int:
+    import jaxworm
+    from jaxworm import calibrate as cal
+
+    cfg = run_config(args)
+
+    def fields(items, what):
+        out = {}
+        for text in items:
+            k, sep, v = text.partition("=")
+            try:
+                out[k.strip()] = float(v)
+            except ValueError:
+                raise UsageError(f"{what} is FIELD=VALUE, got {text!r}") from None
+            if not sep:
+                raise UsageError(f"{what} is FIELD=VALUE, got {text!r}")
+        return out
+
+    if args.make_data is not None:
+        truth = fields(args.truth, "--truth")
+        design = jaxworm.PROTOTYPE.replace(**truth) if truth else jaxworm.PROTOTYPE
+        data = cal.synthetic_data(design, args.loads, args.frequencies, direction=args.direction,
+                                  noise_rel=args.noise, seed=args.seed, config=cfg)
+        cal.write_data(args.make_data, data)
+        print(f"wrote {len(data.load_N)} rows from the model ({truth or 'the prototype'}, noise {args.noise:g}) "
+              f"to {args.make_data}")
+        return 0
+    if args.data is None:
+        raise UsageError("give --data F.csv (or --make-data F.csv)")
+    if not args.data.is_file():
+        raise UsageError(f"no such data file: {args.data}")
+    data = cal.read_data(args.data)
+    params = [p.strip() for p in args.params.split(",")] if args.params else list(cal.DEFAULT_PARAMETERS)
+
+    def log(row):
+        vals = " ".join(f"{p}={row[p]:.5g}" for p in params)
+        print(f"it {row['iteration']:2d} rms {row['rms_mm_s']:.4f} mm/s | {vals}", flush=True)
+
+    t = time.perf_counter()
+    res = cal.fit(data, params=params, start=fields(args.start, "--start"), config=cfg, iterations=args.iterations,
+                  log=log)
+    res["seconds"] = time.perf_counter() - t
+    print(f"\nfitted ({len(data.load_N)} rows, rms residual {res['rms_mm_s']:.4f} mm/s, {res['seconds']:.0f} s):")
+    for p in params:
+        print(f"  {p:32s} {res['fitted'][p]:.6g}  (start {res['start'][p]:.6g}, "
+              f"std. error {100 * res['std_error_rel'][p]:.2f} %)")
+    print("correlations:")
+    for p, row in zip(params, res["correlation"]):
+        print(f"  {p:32s} " + " ".join(f"{c:6.2f}" for c in row))
+    print("residuals (mm/s):")
+    for r in res["residuals"]:
+        print(f"  {r['direction']} {r['load_N']:6.0f} N {r['frequency_Hz']:6.0f} Hz  data {r['speed_mm_s']:.4f}  "
+              f"model {r['model_mm_s']:.4f}  residual {r['residual_mm_s']:+.4f}")
+    if args.out is not None:
+        args.out.write_text(json.dumps(res, indent=1, default=_json_default))
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _pareto(args) -> int:
+    from jaxworm import factors as fct
+    from jaxworm import optimize as opt
+    from jaxworm import sweep
+    from jaxworm.performance import stall_load
+
+    mats = [m.strip() for m in args.materials.split(",") if m.strip()]
+    for m in mats:
+        if m not in fct.MATERIAL_NAMES:
+            raise UsageError(f"unknown material {m!r}; known: {', '.join(fct.MATERIAL_NAMES)}")
+    names = list(opt.DEFAULT_BOUNDS)
+    lo = np.array([opt.DEFAULT_BOUNDS[n][0] for n in names])
+    hi = np.array([opt.DEFAULT_BOUNDS[n][1] for n in names])
+    rng = np.random.default_rng(args.seed)
+    cases, meta = [], []
+    for m in mats:
+        x = lo + opt.latin_hypercube(args.samples, len(names), rng) * (hi - lo)
+        for i, row in enumerate(x):
+            f = dict(zip(names, row))
+            cases.append(sweep.Case.of(f, m, label=f"{m}#{i}", value=i))
+            meta.append((m, f))
+    loads = np.unique(np.r_[args.load, args.stall_loads])
+    kw = {} if args.settle is None else {"config": _dc_replace(sweep.SWEEP_CONFIG, settle_s=args.settle)}
+    t = time.perf_counter()
+    res = sweep.run_sweep(cases, loads, args.direction, workers=args.workers, **kw)
+    nl = loads.size
+    i_load = int(np.nonzero(loads == args.load)[0][0])
+    rows = []
+    for c, (m, f) in enumerate(meta):
+        sp = np.nan_to_num(res.speed_m_per_s[c * nl:(c + 1) * nl], nan=0.0)
+        k = c * nl + i_load
+        stall = stall_load(loads, sp)
+        rows.append({"material": m, **{n: f[n] for n in names}, "mass_kg": float(res.mass_kg[k]),
+                     "power_density_W_per_kg": float(res.power_density_W_per_kg[k]),
+                     "best_frequency_Hz": float(res.best_frequency_Hz[k]),
+                     "stall_load_N": stall if np.isfinite(stall) else float(loads[-1]),
+                     "stall_beyond_grid": not np.isfinite(stall),
+                     "status": sweep.STATUS_NAMES[int(res.status[k])]})
+    pdv = np.array([r["power_density_W_per_kg"] for r in rows])
+    stv = np.array([r["stall_load_N"] for r in rows])
+    good = np.isfinite(pdv)
+    for i, r in enumerate(rows):
+        dominated = np.any(good & (pdv >= pdv[i]) & (stv >= stv[i]) & ((pdv > pdv[i]) | (stv > stv[i])))
+        r["pareto"] = bool(good[i] and not dominated)
+    with open(args.out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    front = sorted((r for r in rows if r["pareto"]), key=lambda r: r["stall_load_N"])
+    print(f"{len(rows)} designs, {len(front)} on the front ({time.perf_counter() - t:.0f} s):")
+    print(f"{'material':10s} {'stall N':>8s} {'PD W/kg':>8s} {'mass kg':>8s}  factors")
+    for r in front:
+        print(f"{r['material']:10s} {r['stall_load_N']:8.0f} {r['power_density_W_per_kg']:8.4f} {r['mass_kg']:8.3f}  "
+              + " ".join(f"{n[:6]}={r[n]:.2f}" for n in names))
+    plot = args.plot or args.out.with_suffix(".png")
+    _plot_pareto(rows, front, args, plot)
+    print(f"wrote {args.out} and {plot}")
+    return 0
+
+
+def _dc_replace(cfg, **kw):
+    import dataclasses
+
+    return dataclasses.replace(cfg, **kw)
+
+
+def _plot_pareto(rows, front, args, path):
+    from jaxworm.plotting import plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for j, m in enumerate(sorted({r["material"] for r in rows})):
+        sel = [r for r in rows if r["material"] == m]
+        ax.scatter([r["stall_load_N"] for r in sel], [r["power_density_W_per_kg"] for r in sel], s=12, alpha=0.5,
+                   color=f"C{j}", label=m)
+    ax.plot([r["stall_load_N"] for r in front], [r["power_density_W_per_kg"] for r in front], "k-o", ms=4,
+            label="Pareto front")
+    if args.optimum is not None and args.optimum.is_file():
+        o = json.loads(args.optimum.read_text()).get("optimum")
+        if o:
+            ax.axhline(o["power_density_W_per_kg"], color="r", ls=":", lw=1,
+                       label=f"optimize result ({o.get('material')}, verified)")
+    ax.set_xlabel("stall load (N)")
+    ax.set_ylabel(f"peak power density at {args.load:g} N (W/kg)")
+    ax.set_title("power density against stall load (Latin hypercube)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

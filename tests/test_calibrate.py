@@ -1,0 +1,72 @@
+"""Calibration by gradient: recover known parameters from data the model produced, with and without noise."""
+
+import numpy as np
+import pytest
+
+import jaxworm
+from jaxworm import calibrate as cal
+from jaxworm.simulate import RunConfig
+
+CFG = RunConfig(settle_s=0.05, n_measure=2)
+PARAMS = ("husm_speed_level", "bond_layer_stiffness_N_per_m")
+P = jaxworm.PROTOTYPE
+TRUTH = P.replace(husm_speed_level=0.85 * P.husm_speed_level,
+                  bond_layer_stiffness_N_per_m=1.3 * P.bond_layer_stiffness_N_per_m)
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return cal.synthetic_data(TRUTH, [300.0, 600.0], [80.0, 140.0, 200.0], config=CFG)
+
+
+def test_recovers_known_parameters(clean):
+    res = cal.fit(clean, params=PARAMS, config=CFG, iterations=8)
+    for p in PARAMS:
+        assert res["fitted"][p] == pytest.approx(getattr(TRUTH, p), rel=0.02), p
+    assert res["rms_mm_s"] < 0.01
+    assert res["history"][-1]["rms_mm_s"] < res["history"][0]["rms_mm_s"]
+
+
+def test_recovers_within_errors_with_noise(clean):
+    noisy = cal.Data(clean.direction, clean.load_N, clean.frequency_Hz,
+                     clean.speed_mm_s * (1 + 0.02 * np.random.default_rng(1).standard_normal(clean.speed_mm_s.size)))
+    res = cal.fit(noisy, params=PARAMS, config=CFG, iterations=8)
+    for p in PARAMS:
+        err = abs(np.log(res["fitted"][p] / getattr(TRUTH, p)))
+        assert err < max(4 * res["std_error_rel"][p], 0.02), (p, err, res["std_error_rel"][p])
+    assert 0.005 < res["rms_mm_s"] < 0.2  # the noise, not a misfit
+
+
+def test_csv_round_trip_and_errors(tmp_path, clean):
+    path = tmp_path / "d.csv"
+    cal.write_data(path, clean)
+    back = cal.read_data(path)
+    np.testing.assert_allclose(back.speed_mm_s, clean.speed_mm_s, rtol=1e-5)
+    assert list(back.direction) == list(clean.direction)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("direction,load_N,speed_mm_s\npush,300,1.0\n")
+    with pytest.raises(ValueError, match="frequency_Hz"):
+        cal.read_data(bad)
+    bad.write_text("direction,load_N,frequency_Hz,speed_mm_s\nsideways,300,100,1.0\n")
+    with pytest.raises(ValueError):
+        cal.read_data(bad)
+    with pytest.raises(ValueError):
+        cal.fit(clean, params=("no_such_field",), config=CFG)
+
+
+def test_calibrate_cli(tmp_path):
+    from jaxworm.cli import main
+
+    data = tmp_path / "d.csv"
+    rc = main(["calibrate", "--make-data", str(data), "--truth", "husm_speed_level=0.07", "--loads", "300,600",
+               "--frequencies", "80,140,200", "--settle", "0.05", "--measure-periods", "2"])
+    assert rc == 0 and data.is_file()
+    out = tmp_path / "fit.json"
+    rc = main(["calibrate", "--data", str(data), "--params", "husm_speed_level", "--iterations", "6",
+               "--settle", "0.05", "--measure-periods", "2", "--out", str(out)])
+    assert rc == 0
+    import json
+
+    res = json.loads(out.read_text())
+    assert res["fitted"]["husm_speed_level"] == pytest.approx(0.07, rel=0.02)
+    assert main(["calibrate", "--data", str(tmp_path / "missing.csv")]) == 2

@@ -1,0 +1,90 @@
+"""Gradient-based design: bounds, constraints, a short optimisation that improves, verification, CLI.
+
+Short runs only (RunConfig(settle_s=0.03, n_measure=2)); the full study is results/optimize/.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxworm import optimize as opt
+from jaxworm.simulate import RunConfig
+
+CFG = RunConfig(settle_s=0.03, n_measure=2)
+BOUNDS = {"stack_diameter": (0.9, 1.3), "stator_diameter": (0.8, 1.5)}
+
+
+def test_sigmoid_map_round_trip_stays_inside_bounds():
+    p = opt.Problem.make(BOUNDS, config=CFG, min_stall_load_N=700.0)
+    var = opt._Vars(p)
+    z = var.z0([1.0, 1.2], [120.0, 90.0])
+    x, dx = var.x(z)
+    f, df = var.f(z)
+    np.testing.assert_allclose(x, [1.0, 1.2])
+    np.testing.assert_allclose(f, [120.0, 90.0])
+    for zz in (np.full(4, -50.0), np.full(4, 50.0)):
+        x, _ = var.x(zz)
+        assert np.all(x >= p.lo - 1e-12) and np.all(x <= p.hi + 1e-12)
+    # the Jacobian of the map by differences
+    h = 1e-6
+    x1, _ = var.x(z + h)
+    np.testing.assert_allclose((x1 - var.x(z)[0]) / h, dx, rtol=1e-4)
+
+
+def test_augmented_lagrangian_term():
+    pen, t = opt._al_term(-1.0, 0.0, 10.0)
+    assert pen == 0.0 and t == 0.0  # inactive constraint
+    pen, t = opt._al_term(0.1, 0.0, 10.0)
+    assert pen == pytest.approx(0.05) and t == pytest.approx(1.0)
+    # its derivative in g is t
+    h = 1e-7
+    p2, _ = opt._al_term(0.1 + h, 0.5, 10.0)
+    p1, t1 = opt._al_term(0.1, 0.5, 10.0)
+    assert (p2 - p1) / h == pytest.approx(t1, rel=1e-5)
+
+
+def test_problem_validation():
+    with pytest.raises(ValueError):
+        opt.Problem.make({"stack_length": (1.2, 1.1)})
+    with pytest.raises(ValueError):
+        opt.Problem.make({"no_such_factor": (0.5, 2.0)})
+    with pytest.raises(ValueError):
+        opt.Problem.make(BOUNDS, material="unobtainium")
+    with pytest.raises(ValueError):
+        opt.Problem.make(BOUNDS, max_mass_kg=-1.0)
+
+
+def test_short_optimisation_improves_and_is_verified(tmp_path):
+    from jaxworm.cli import main
+
+    out = tmp_path / "o.json"
+    rc = main(["optimize", "--load", "500", "--material", "2A12", "--factors", "stack_diameter,stator_diameter",
+               "--bounds", "stack_diameter=0.9:1.3", "--bounds", "stator_diameter=0.8:1.5",
+               "--constraint", "mass<=0.9", "--iterations", "4", "--lr", "0.3",
+               "--settle", "0.03", "--measure-periods", "2", "--out", str(out)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    path = res["materials"]["2A12"]["path"]
+    assert len(path) == 4
+    pd = [row["power_density_W_per_kg"] for row in path]
+    assert max(pd[1:]) > pd[0]  # the steps go uphill
+    for row in path:
+        assert 0.9 <= row["stack_diameter"] <= 1.3 and 0.8 <= row["stator_diameter"] <= 1.5
+    labels = [v["label"] for v in res["verified"]]
+    assert labels[0] == "prototype" and "optimum 2A12" in labels and "sweep x1 2A12" in labels
+    sw = res["materials"]["2A12"]["sweeps"][0]
+    assert sw["runs"] <= res["materials"]["2A12"]["runs"]  # the same budget of simulated runs
+    assert (tmp_path / "o.png").stat().st_size > 1000
+    o = res["optimum"]
+    assert o["mass_kg"] <= 0.9 + 1e-9 and np.isfinite(o["power_density_W_per_kg"])
+    assert any(line.startswith("tube_material: 2A12") for line in res["reading"])
+
+
+def test_cli_rejects_bad_constraints(tmp_path):
+    from jaxworm.cli import main
+
+    out = tmp_path / "o.json"
+    assert main(["optimize", "--constraint", "speed>3", "--out", str(out)]) == 2
+    assert main(["optimize", "--bounds", "stack_length=1", "--out", str(out)]) == 2
+    assert main(["optimize", "--factors", "bogus", "--out", str(out)]) == 2
