@@ -466,9 +466,9 @@ def reading(opt: dict) -> list[str]:
         if name not in opt["factors"]:
             continue
         x = opt["factors"][name]
-        move = "kept" if abs(x - 1.0) < 0.03 else ("raised" if x > 1 else "lowered")
+        move = "kept at" if abs(x - 1.0) < 0.03 else ("raised to" if x > 1 else "lowered to")
         paper = PAPER_DIRECTIONS.get(name)
-        lines.append(f"{name}: {move} to {x:.3g}" + (f" (paper: {paper})" if paper else " (paper: no conclusion)"))
+        lines.append(f"{name}: {move} {x:.3g}" + (f" (paper: {paper})" if paper else " (paper: no conclusion)"))
     mat = opt.get("material") or fct.DEFAULT_MATERIAL
     lines.append(f"tube_material: {mat} (paper: {PAPER_DIRECTIONS['tube_material']})")
     return lines
