@@ -163,11 +163,12 @@ class Settling:
     """
 
     taus: float = 5.0
-    max_s: float = 1.2
+    max_s: float = 0.8
     flag_taus: float = 3.0
 
 
-#: Settling rule of sweeps: the prototype (tau = 0.084 s) settles for 0.42 s.
+#: Settling rule of sweeps: the prototype (tau = 0.084 s) settles for 0.42 s; a design whose tau
+#: exceeds 0.27 s (a coupler wire below ~0.75 x, a stator above ~1.2 x) is flagged.
 DEFAULT_SETTLING = Settling()
 
 
@@ -178,11 +179,18 @@ def coupler_time_constant(m):
 
 
 def _settle_s(m, settle_min, settling):
-    if settling is None:
-        return settle_min, jnp.asarray(True)
+    """Settling time (s) of model ``m`` and whether it covers ``flag_taus`` time constants."""
+    if settling is None or isinstance(settling, Settling):
+        settling = _settling_args(settling)
+    taus, max_s, flag_taus = settling
     tau = coupler_time_constant(m)
-    settle = jnp.clip(settling.taus * tau, settle_min, jnp.maximum(settling.max_s, settle_min))
-    return settle, settle >= settling.flag_taus * tau
+    settle = jnp.clip(taus * tau, settle_min, jnp.maximum(max_s, settle_min))
+    return settle, settle >= flag_taus * tau
+
+
+def _settling_args(settling):
+    """The rule as three numbers (traced in the kernel: one compilation serves every rule)."""
+    return (0.0, 0.0, 0.0) if settling is None else (settling.taus, settling.max_s, settling.flag_taus)
 
 
 @jax.jit
@@ -194,14 +202,15 @@ def _design_costs(designs, push):
     return jax.vmap(one)(designs, push)
 
 
-@partial(jax.jit, static_argnames=("n_measure", "settling"))
-def _own_step_kernel(designs, push, load, freq, steady_tol, settle_min, measure_s, dt_cap, *, n_measure,
-                     settling):
+@partial(jax.jit, static_argnames=("n_measure",))
+def _own_step_kernel(designs, push, load, freq, steady_tol, settle_min, settling, measure_f, dt_cap, *,
+                     n_measure):
     def one(d, w, f_load, f_hz):
         m = derive(d, w)
         crit = integrator.critical_time_step(m)
         dt_max = jnp.minimum(integrator.SAFETY * crit, dt_cap)
         settle, settled = _settle_s(m, settle_min, settling)
+        measure_s = (n_measure + 1.0) / jnp.minimum(f_hz, measure_f)
         n_steps = jnp.ceil((settle + measure_s) / dt_max).astype(jnp.int32)
         rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_steps, n_keep=n_measure)
         speed, steadiness = observables.steady_speed(rec, f_hz)
@@ -220,13 +229,14 @@ def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunCo
 
     Each run uses ``SAFETY`` times its own critical step (capped at ``config.dt_s`` if given) and
     runs for its design's settling time (:class:`Settling`; ``settling=None``: ``config.settle_s``
-    for every design) plus ``n_measure + 1`` periods at ``min_frequency_Hz`` (default: the batch's
-    lowest frequency). A run's result therefore depends on its own design only, not on the stiffest
-    or slowest design it happens to be batched with, and soft designs are not slowed down by stiff
-    ones. The step count is a traced value, so one compiled
-    kernel (per ``batch`` size and ``n_measure``) serves any design, frequency and run length; every
-    call runs in kernel calls of exactly ``batch`` runs (the last one padded), spread over the local
-    devices. Returns numpy arrays as ``evaluate`` does, plus ``n_steps`` per run.
+    for every design) plus ``n_measure + 1`` periods of its own frequency (with
+    ``min_frequency_Hz``: of that frequency, for every run, as ``evaluate`` does). A run's result
+    therefore depends on its own design and operating point only, not on the stiffest or slowest
+    design it happens to be batched with, and soft designs are not slowed down by stiff ones. The
+    step count is a traced value, so one compiled kernel (per ``batch`` size and ``n_measure``)
+    serves any settling rule, design, frequency and run length; every call runs in kernel calls of
+    exactly ``batch`` runs (the last one padded), spread over the local devices. Returns numpy arrays
+    as ``evaluate`` does, plus ``n_steps`` per run.
     """
     load = np.atleast_1d(np.asarray(load_N, float))
     freq = np.atleast_1d(np.asarray(frequency_Hz, float))
@@ -238,8 +248,7 @@ def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunCo
         raise ValueError("loads must be finite and >= 0 N")
     if np.any(~np.isfinite(freq)) or np.any(freq <= 0.0):
         raise ValueError("frequencies must be finite and > 0 Hz")
-    f_low = float(np.min(freq)) if min_frequency_Hz is None else min(float(np.min(freq)), min_frequency_Hz)
-    measure_s = (config.n_measure + 1.0) / f_low
+    measure_f = float("inf") if min_frequency_Hz is None else float(min_frequency_Hz)
     dt_cap = float("inf") if config.dt_s is None else float(config.dt_s)
     devices = jax.local_devices()
     chunk = int(math.ceil(batch / len(devices)) * len(devices))
@@ -253,8 +262,8 @@ def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunCo
         idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad with repeats: one shape
         args = (_take(designs, idx), push[idx], load[idx], freq[idx])
         args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
-        res = _own_step_kernel(*args, config.steady_tol, config.settle_s, measure_s, dt_cap,
-                               n_measure=config.n_measure, settling=settling)
+        res = _own_step_kernel(*args, config.steady_tol, config.settle_s, _settling_args(settling), measure_f,
+                               dt_cap, n_measure=config.n_measure)
         take = min(chunk, n - start)
         for key, val in zip(keys, res, strict=True):
             out[key][start:start + take] = np.asarray(val)[:take]
@@ -307,8 +316,8 @@ def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
                settling: Settling | None = DEFAULT_SETTLING) -> dict:
     """Peak speed over frequency for ``n`` points (designs[i], push[i], load_N[i]).
 
-    Every run lasts its design's settling time plus ``n_measure + 1`` periods at the grid's lowest
-    frequency, at its own design's step (:func:`evaluate_own_step`). Returns arrays of shape (n,):
+    Every run lasts its design's settling time plus ``n_measure + 1`` periods of its frequency, at
+    its own design's step (:func:`evaluate_own_step`). Returns arrays of shape (n,):
     ``best_frequency_Hz``, ``speed_m_per_s``, ``mass_kg``, ``steadiness``, ``status`` and
     ``steps`` (integration steps simulated for the point, all frequencies together).
     """
@@ -316,18 +325,27 @@ def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
     load = np.asarray(load_N, float)
     push = np.asarray(push, float)
     n, g = load.size, grid.size
-    kw = dict(min_frequency_Hz=float(grid[0]), batch=batch, settling=settling)
-    rep = np.repeat(np.arange(n), g)
-    coarse = evaluate_own_step(_take(designs, rep), push[rep], load[rep], np.tile(grid, n), config, **kw)
+    kw = dict(batch=batch, settling=settling)
+    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps")
+
+    def run(point, freq):
+        # runs in order of frequency: a kernel call lasts as long as its longest run, and a run
+        # measures over n_measure + 1 periods of its own frequency
+        order = np.argsort(freq, kind="stable")
+        res = evaluate_own_step(_take(designs, point[order]), push[point[order]], load[point[order]], freq[order],
+                                config, **kw)
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        return {k: res[k][back] for k in keys}
+
+    coarse = run(np.repeat(np.arange(n), g), np.tile(grid, n))
     score = _usable(coarse["speed_m_per_s"], coarse["status"]).reshape(n, g)
     best = np.argmax(score, axis=1)
     fine = refine_frequencies(grid, best, refine_points)
     cand_speed, cand_freq = score, np.tile(grid, (n, 1))
-    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps")
     cand = {k: coarse[k].reshape(n, g) for k in keys}
     if fine.shape[1]:
-        rep2 = np.repeat(np.arange(n), fine.shape[1])
-        refined = evaluate_own_step(_take(designs, rep2), push[rep2], load[rep2], fine.ravel(), config, **kw)
+        refined = run(np.repeat(np.arange(n), fine.shape[1]), fine.ravel())
         cand_speed = np.concatenate([score, _usable(refined["speed_m_per_s"], refined["status"]).reshape(n, -1)], 1)
         cand_freq = np.concatenate([cand_freq, fine], 1)
         cand = {k: np.concatenate([cand[k], refined[k].reshape(n, -1)], 1) for k in keys}
@@ -372,7 +390,7 @@ def _worker_init(core_queue, warm: tuple | None) -> None:
 
         cfg = RunConfig(settle_s=0.0, n_measure=n_measure)
         evaluate_own_step(broadcast_design(PROTOTYPE, 1), [direction], [0.0], [2000.0], cfg, batch=batch,
-                          settling=None if settling is None else dataclasses.replace(settling, max_s=0.0))
+                          settling=None)
 
 
 def _worker_task(task: dict) -> tuple[int, dict, float]:
@@ -606,7 +624,7 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
         settle = np.full(feas.size, config.settle_s)
         if settling is not None:
             settle = np.clip(settling.taus * tau, config.settle_s, max(settling.max_s, config.settle_s))
-        cost[feas] = (settle + (config.n_measure + 1.0) / grid[0]) / c
+        cost[feas] = (settle + (config.n_measure + 1.0) / grid[len(grid) // 2]) / c
     key = -np.round(cost[pd_design] / max(cost.max(), 1e-300), 3)
     run_idx = np.array([i for i in np.lexsort((np.arange(nd * nl), key)) if ok_design[pd_design[i]]], int)
 
