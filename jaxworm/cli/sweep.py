@@ -25,8 +25,14 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--chunk-points", type=positive_int, default=64, metavar="P",
                    help="(design, load) points per chunk, the unit of work and of resuming (default 64)")
     p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
-                   help="simulated seconds of settling before speed is measured (default: the spec's, "
-                   "else the sweep default)")
+                   help="least simulated seconds of settling before speed is measured (default: the spec's, "
+                   "else 0.4)")
+    p.add_argument("--settle-taus", type=nonnegative_float, default=None, metavar="K",
+                   help="settle each design for K rotor-coupler time constants, at least --settle and at most "
+                   "--max-settle (default 5; 0: --settle for every design)")
+    p.add_argument("--max-settle", type=nonnegative_float, default=None, metavar="S",
+                   help="most simulated seconds of settling (default 0.8); designs it leaves less than three "
+                   "time constants are reported not_steady")
     p.add_argument("--measure-periods", type=positive_int, default=None, metavar="K",
                    help="even number of drive periods over which speed is measured")
     p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
@@ -44,6 +50,22 @@ def _config(args, spec_config=None):
             raise UsageError("--measure-periods must be an even number >= 2")
         changes["n_measure"] = args.measure_periods
     return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def _settling(args, spec_settling):
+    from jaxworm.sweep import DEFAULT_SETTLING
+
+    settling = spec_settling
+    if args.settle_taus == 0:
+        return None
+    changes = {}
+    if args.settle_taus is not None:
+        changes["taus"] = args.settle_taus
+    if args.max_settle is not None:
+        changes["max_s"] = args.max_settle
+    if changes:
+        settling = dataclasses.replace(settling or DEFAULT_SETTLING, **changes)
+    return settling
 
 
 def _workers(args) -> int:
@@ -87,15 +109,18 @@ def _load_spec(path):
 
 def _warn_geometry(specs) -> None:
     """Print the geometric conflicts a spec's designs run into (not errors: the paper ignores them)."""
+    import re
+
     from jaxworm import factors as fct
 
     for spec in specs:
-        notes = set()
+        kinds: dict[str, list] = {}
         for case in spec.cases():
             for note in fct.fit_notes(dict(case.factors), case.material):
-                notes.add(note)
-        for note in sorted(notes):
-            print(f"note ({spec.name}): {note}", file=sys.stderr)
+                kinds.setdefault(re.sub(r" \([\d.]+ mm\)", "", note), []).append(case.value)
+        for kind, values in kinds.items():
+            shown = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values)
+            print(f"note ({spec.name}): at {spec.factor} = {shown}: {kind}", file=sys.stderr)
 
 
 def cmd_sweep(args) -> int:
@@ -113,7 +138,7 @@ def cmd_sweep(args) -> int:
     t0 = time.perf_counter()
     res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
                        chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                       progress=Progress(f"sweep {spec.name}"), settling=spec.settling())
+                       progress=Progress(f"sweep {spec.name}"), settling=_settling(args, spec.settling()))
     wall = time.perf_counter() - t0
     rows = res.rows()
     write_csv(rows, args.out)
@@ -152,7 +177,8 @@ def cmd_study(args) -> int:
         cfg = _config(args, spec.run_config(sw.SWEEP_CONFIG))
         grid = tuple(spec.grid_Hz or sw.DEFAULT_GRID_HZ)
         refine = sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points
-        groups.setdefault((spec.loads_N, spec.direction, cfg, grid, refine, spec.settling()), []).append(spec)
+        key = (spec.loads_N, spec.direction, cfg, grid, refine, _settling(args, spec.settling()))
+        groups.setdefault(key, []).append(spec)
     tables, titles, total_steps, compute_s, workers = {}, {}, 0, 0.0, 1
     for g, ((loads, direction, cfg, grid, refine, settling), members) in enumerate(groups.items()):
         cases = [c for spec in members for c in spec.cases()]
@@ -211,7 +237,7 @@ def cmd_sensitivity(args) -> int:
         sw.ChunkStore(store, "", 0).remove()
     res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points, config=cfg,
                        chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                       progress=Progress("sensitivity"))
+                       progress=Progress("sensitivity"), settling=_settling(args, sw.DEFAULT_SETTLING))
     nl = len(args.loads)
     pd_ = res.power_density_W_per_kg.reshape(len(cases), nl)
     bad = ~np.isfinite(pd_)
@@ -249,8 +275,9 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
-#: A lighter frequency grid for the sensitivity study: its thousands of runs need 6, not 12, per point.
-SENSITIVITY_GRID_HZ = (55.0, 80.0, 115.0, 165.0, 240.0)
+#: A lighter frequency grid for the sensitivity study (4 coarse + 2 refined runs per point, not 6 + 2):
+#: 64-point chunks fill whole kernel calls of 128 runs in both stages.
+SENSITIVITY_GRID_HZ = (60.0, 95.0, 150.0, 235.0)
 
 
 def sa_grid(args):
@@ -298,12 +325,12 @@ def register(sub) -> None:
                        "hypercubes, N (d + 2) designs) and estimate first-order and total Sobol indices of the "
                        "power density at each load; write DIR/sensitivity.csv, samples.csv and sensitivity.png.")
     p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
-    p.add_argument("--samples", type=positive_int, default=32, metavar="N",
-                   help="base sample size N (designs = N x 10; default 32)")
+    p.add_argument("--samples", type=positive_int, default=16, metavar="N",
+                   help="base sample size N (designs = N x 10; default 16, about two minutes on two idle cores)")
     p.add_argument("--loads", type=loads_arg, default=[300.0, 500.0, 700.0], metavar="LIST",
                    help="loads in N (default 300,500,700)")
     p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
-                   help="coarse frequency grid in Hz (default 55,80,115,165,240)")
+                   help="coarse frequency grid in Hz (default 60,95,150,235)")
     p.add_argument("--refine-points", type=int, default=2, metavar="R",
                    help="frequencies added around each coarse peak (default 2)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the samples and the bootstrap")
