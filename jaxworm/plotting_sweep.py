@@ -2,7 +2,8 @@
 
 Each sweep figure has two panels, (a) output power and (b) power density against the factor, one
 line per load; a categorical factor (the tube material) is drawn as grouped bars. Points whose
-status is not ``ok`` are drawn hollow; infeasible ones are left out.
+status is not ``ok`` (mostly ``not_steady``: the run had not settled) are ringed; infeasible ones are
+left out.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def _panel(ax, df, column, ylabel, categorical: bool):
         for j, load in enumerate(loads):
             sub = df[df["load_N"] == load].set_index("factor_value").reindex(cats)
             x = np.arange(len(cats)) + (j - (len(loads) - 1) / 2) * width
-            ax.bar(x, sub[column].to_numpy(float), width, label=f"{load:g} N")
+            ax.bar(x, sub[column].to_numpy(float), width, color=f"C{j % 10}", label=f"{load:g} N")
         ax.set_xticks(np.arange(len(cats)), cats)
     else:
         for j, load in enumerate(loads):
@@ -42,10 +43,11 @@ def _panel(ax, df, column, ylabel, categorical: bool):
             sub["x"] = sub["factor_value"].astype(float)
             sub = sub.sort_values("x")
             style = _LOAD_STYLE[j % len(_LOAD_STYLE)]
-            line, = ax.plot(sub["x"], sub[column], style, ms=4, label=f"{load:g} N")
+            color = f"C{j % 10}"  # one colour per load in every panel
+            ax.plot(sub["x"], sub[column], style, ms=4, color=color, label=f"{load:g} N")
             bad = sub[sub["status"] != "ok"]
             if len(bad):
-                ax.plot(bad["x"], bad[column], style[0], ms=7, mfc="none", mec=line.get_color(), ls="none")
+                ax.plot(bad["x"], bad[column], style[0], ms=8, mfc="none", mec=color, ls="none")
         ax.axvline(1.0, color="0.7", lw=0.8, ls=":")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
