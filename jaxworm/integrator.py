@@ -117,7 +117,7 @@ def steps_in_period(frequency_Hz, dt_max_s):
 
 
 def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps, n_keep: int,
-             state: mdl.State | None = None) -> tuple[PeriodRecord, mdl.State]:
+             state: mdl.State | None = None, record_steps=None) -> tuple[PeriodRecord, mdl.State]:
     """Run ``n_steps`` steps at ``frequency_Hz`` with a step of at most ``dt_max_s``.
 
     The step is ``1 / (f N)`` with N whole steps per period, so the drive phase is exact and the
@@ -128,6 +128,12 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps, n_keep: i
     ``n_steps`` is a python int (a ``lax.scan``, differentiable in reverse mode) or a traced integer
     (a ``lax.fori_loop`` of the same steps, forward only): one compiled kernel then serves any run
     length, and under ``vmap`` every design may run its own number of steps.
+
+    ``record_steps`` (traced, <= ``n_steps``) records only the first ``record_steps`` steps: the record
+    is that of a run of ``record_steps`` steps, while the state runs on to ``n_steps``. Under ``vmap``,
+    a shared ``n_steps`` (the batch's longest run) with a per-design ``record_steps`` gives each design
+    its own run length without the per-step masking of every state variable that a per-design loop
+    count costs.
     """
     s0 = mdl.initial_state(m) if state is None else state
     n = steps_in_period(frequency_Hz, dt_max_s)
@@ -148,11 +154,17 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps, n_keep: i
         load = load_N * _ramp(j.astype(dtype) / n)
         s = step(m, s, load_N=load, drive=stack.drive_fraction(phase), stroke_m=stroke, dt=dt)
         dd, dh = _flank_deltas(m, s)
-        gap = jnp.minimum(gap, jnp.minimum(dd, dh))
-        vmax = jnp.maximum(vmax, jnp.abs(output_position_speed(m, s)))
-        end = i == n - 1
+        period_end = end = i == n - 1
+        if record_steps is None:
+            gap = jnp.minimum(gap, jnp.minimum(dd, dh))
+            vmax = jnp.maximum(vmax, jnp.abs(output_position_speed(m, s)))
+        else:
+            live = j < record_steps
+            gap = jnp.where(live, jnp.minimum(gap, jnp.minimum(dd, dh)), gap)
+            vmax = jnp.where(live, jnp.maximum(vmax, jnp.abs(output_position_speed(m, s))), vmax)
+            end = end & live
         buf = jnp.where(end & (slots == slot), output_position(m, s), buf)
-        i = jnp.where(end, 0, i + 1)
+        i = jnp.where(period_end, 0, i + 1)
         slot = jnp.where(end, jnp.where(slot == keep - 1, 0, slot + 1), slot)
         return (s, buf, i, slot, k + end.astype(jnp.int32), gap, vmax), None
 

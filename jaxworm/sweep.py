@@ -205,21 +205,28 @@ def _design_costs(designs, push):
 @partial(jax.jit, static_argnames=("n_measure",))
 def _own_step_kernel(designs, push, load, freq, steady_tol, settle_min, settling, measure_f, dt_cap, *,
                      n_measure):
-    def one(d, w, f_load, f_hz):
+    def prepare(d, w, f_hz):
         m = derive(d, w)
         crit = integrator.critical_time_step(m)
         dt_max = jnp.minimum(integrator.SAFETY * crit, dt_cap)
         settle, settled = _settle_s(m, settle_min, settling)
         measure_s = (n_measure + 1.0) / jnp.minimum(f_hz, measure_f)
         n_steps = jnp.ceil((settle + measure_s) / dt_max).astype(jnp.int32)
-        rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_steps, n_keep=n_measure)
+        return m, crit, dt_max, settled, n_steps
+
+    m, crit, dt_max, settled, n_steps = jax.vmap(prepare)(designs, push, freq)
+    n_loop = jnp.max(n_steps)  # every lane steps to the longest run; each records its own length
+
+    def one(m, crit, dt_max, settled, n_steps, f_load, f_hz):
+        rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_loop, n_keep=n_measure,
+                                     record_steps=n_steps)
         speed, steadiness = observables.steady_speed(rec, f_hz)
         dt = 1.0 / (f_hz * integrator.steps_in_period(f_hz, dt_max))
         code = observables.status_code(rec, steadiness, dt <= crit, steady_tol)
         code = jnp.where(settled | (code != observables.STATUS["ok"]), code, observables.STATUS["not_steady"])
         return speed, steadiness, code, m.total_mass_kg, n_steps
 
-    return jax.vmap(one)(designs, push, load, freq)
+    return jax.vmap(one)(m, crit, dt_max, settled, n_steps, load, freq)
 
 
 def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunConfig = SWEEP_CONFIG, *,
