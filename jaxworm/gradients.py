@@ -430,17 +430,19 @@ def sensitivities(base: Design, theta, push, load_N, *, to_design, config: RunCo
     return out
 
 
-def _base_batch(base: Design | None, n: int) -> Design:
+def _base_batch(base: Design | None, n: int, material: str | None = None) -> Design:
+    """A batch of ``n`` designs from one design or a batch (the prototype when None), with the tube
+    material replaced if given; every leaf comes back with shape (n,)."""
     from .prototype import PROTOTYPE
-    from .simulate import broadcast_design
 
     b = PROTOTYPE if base is None else base
-    leaf = jax.tree_util.tree_leaves(b)[0]
-    if np.ndim(leaf) == 1 and np.shape(leaf)[0] == n:
-        return b
-    if np.ndim(leaf) != 0:
-        raise ValueError(f"base designs have batch shape {np.shape(leaf)}, expected ({n},) or one design")
-    return broadcast_design(b, n)
+    if material is not None:
+        b = apply_factors(b, None, material)  # scalars for the material's fields: broadcast below
+    leaves = jax.tree_util.tree_leaves(b)
+    for leaf in leaves:
+        if np.ndim(leaf) > 1 or (np.ndim(leaf) == 1 and np.shape(leaf)[0] != n):
+            raise ValueError(f"base designs have batch shape {np.shape(leaf)}, expected ({n},) or one design")
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, float), (n,)), b)
 
 
 def factor_gradients(load_N, frequency_Hz, factors: dict | None = None, *, material: str | None = None,
@@ -460,9 +462,7 @@ def factor_gradients(load_N, frequency_Hz, factors: dict | None = None, *, mater
     n = max([load.size, freq.size] + [np.size(v) for v in (factors or {}).values()])
     load, freq = np.broadcast_to(load, (n,)), np.broadcast_to(freq, (n,))
     fmap = FactorMap(tuple(names))
-    b = _base_batch(base, n)
-    if material is not None:
-        b = apply_factors(b, None, material)
+    b = _base_batch(base, n, material)
     theta = np.concatenate([fmap.values(factors, n), freq[:, None]], 1)
     out = sensitivities(b, theta, direction_weight(direction), load, to_design=fmap, config=config, **kw)
     out["names"] = list(fmap.names) + ["frequency_Hz"]
@@ -506,9 +506,7 @@ def peak_gradients(load_N, factors: dict | None = None, *, material: str | None 
     grid = np.asarray(DEFAULT_FREQUENCIES_HZ if frequencies_Hz is None else frequencies_Hz, float)
     load = np.atleast_1d(np.asarray(load_N, float))
     n = load.size
-    b = _base_batch(base, n)
-    if material is not None:
-        b = apply_factors(b, None, material)
+    b = _base_batch(base, n, material)
     fmap = FactorMap(tuple(names))
     designs = jax.vmap(fmap)(b, jnp.asarray(fmap.values(factors, n)))
     push = direction_weight(direction)

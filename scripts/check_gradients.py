@@ -41,9 +41,7 @@ def main():
         t = time.perf_counter()
         r = grd.peak_gradients(np.array(LOADS), factors, material=material, config=cfg)
         n = len(LOADS)
-        base = grd._base_batch(None, n)
-        if material is not None:
-            base = grd.apply_factors(base, None, material)
+        base = grd._base_batch(None, n, material)
         kw = dict(to_design=grd.FactorMap(), dt_s=r["dt_s"], n_steps=r["n_steps"], config=cfg)
         fine = grd.central_differences(base, r["theta"], 1.0, r["load_N"], rel_step=3e-3, **kw)
         wide = grd.central_differences(base, r["theta"], 1.0, r["load_N"], rel_step=3e-2, **kw)

@@ -121,3 +121,10 @@ def test_grad_cli(tmp_path):
                                 "d_power_density_d_factor", "finite_difference", "rel_diff"))
     assert all(np.isfinite(float(r["d_power_density_d_factor"])) for r in rows)
     assert main(["grad", "--load", "500", "--set", "bogus=2", "--out", str(out)]) == 2
+
+
+def test_material_is_applied_to_every_point():
+    r = grd.factor_gradients([700.0], [100.0], material="2A12", config=CFG)
+    assert np.all(np.isfinite(r["d_power_density"]))
+    assert r["mass_kg"][0] < float(jaxworm.PROTOTYPE.misc_mass_kg) + 0.82  # the aluminium tube is lighter
+    assert r["mass_kg"][0] < 0.8

@@ -149,7 +149,6 @@ def register(sub) -> None:
 
 def _grad(args) -> int:
     from jaxworm import gradients as grd
-    from jaxworm.factors import apply_factors
     from jaxworm.model import direction_weight
 
     factors, material = _settings(args)
@@ -159,9 +158,7 @@ def _grad(args) -> int:
     res = grd.peak_gradients(args.load, factors, material=material, direction=args.direction, config=cfg,
                              frequencies_Hz=args.frequencies, method=args.method,
                              **({"rel_step": args.rel_step} if args.method == "fd" else {}))
-    base = grd._base_batch(None, len(args.load))
-    if material is not None:
-        base = apply_factors(base, None, material)
+    base = grd._base_batch(None, len(args.load), material)
     chk = grd.central_differences(base, res["theta"], direction_weight(args.direction), res["load_N"],
                                   to_design=grd.FactorMap(), dt_s=res["dt_s"], n_steps=res["n_steps"],
                                   rel_step=check, config=cfg)
