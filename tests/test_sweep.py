@@ -249,3 +249,41 @@ def test_settling_rule():
     spec = parse_spec(dict(GOOD, run={"settle_taus": 0}), "x.toml")
     assert spec.settling() is None
     assert parse_spec(GOOD, "x.toml").settling() == sw.DEFAULT_SETTLING
+
+
+# --- multi-factor sampling and Sobol indices ---------------------------------------------------------
+
+def test_latin_hypercube_strata():
+    from jaxworm import sensitivity as sa
+
+    u = sa.latin_hypercube(50, 3, np.random.default_rng(1))
+    for j in range(3):
+        assert sorted(np.floor(u[:, j] * 50).astype(int)) == list(range(50))
+    s = sa.sample_factors(20)
+    for name, (lo, hi) in sa.DEFAULT_BOUNDS.items():
+        assert s[name].shape == (20,) and s[name].min() >= lo and s[name].max() <= hi
+
+
+def test_default_bounds_are_feasible():
+    from jaxworm import factors as fct
+    from jaxworm import sensitivity as sa
+
+    corners = {k: np.array([lo, hi, lo, hi]) for k, (lo, hi) in sa.DEFAULT_BOUNDS.items()}
+    assert fct.check_factors(corners) == []
+
+
+def test_sobol_indices_of_the_ishigami_function():
+    from jaxworm import sensitivity as sa
+
+    # Ishigami & Homma (1990), a = 7, b = 0.1 on [-pi, pi]^3: S = (0.314, 0.442, 0), ST = (0.558, 0.442, 0.244)
+    n = 4096
+    bounds = {"coupler_wire_diameter": (1.0, 2.0), "housing_thickness": (1.0, 2.0), "nut_diameter": (1.0, 2.0)}
+    rows, names = sa.saltelli_design(n, bounds, seed=3)
+    x = (rows - 1.0) * 2 * np.pi - np.pi
+    y = np.sin(x[:, 0]) + 7 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
+    idx = sa.sobol_indices(y, n, 3, n_boot=50)
+    np.testing.assert_allclose(idx["S1"], [0.314, 0.442, 0.0], atol=0.05)
+    np.testing.assert_allclose(idx["ST"], [0.558, 0.442, 0.244], atol=0.05)
+    assert np.all(idx["S1_ci"] > 0) and np.all(idx["ST_ci"] < 0.1)
+    with pytest.raises(ValueError, match="outputs"):
+        sa.sobol_indices(y[:-1], n, 3)
