@@ -16,6 +16,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results" / "benchmarks"
+# benchmark the jaxworm of this checkout, whatever another (editable) install points at
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
 
 #: The operating points of ``jaxworm validate``: (direction, load N, frequency Hz).
 POINTS = (("push", 300.0, 100.0), ("push", 500.0, 135.0), ("pull", 300.0, 150.0), ("push", 800.0, 90.0))
@@ -85,6 +88,8 @@ def describe() -> dict:
     import numpy
     import scipy
 
+    import jaxworm
+
     devices = jax.devices()
     try:
         affinity = len(os.sched_getaffinity(0))
@@ -106,6 +111,7 @@ def describe() -> dict:
         "devices": len(devices),
         "x64": bool(jax.config.jax_enable_x64),
         "code": _git_state(),
+        "jaxworm_path": str(Path(jaxworm.__file__).resolve().parent),
     }
 
 
@@ -113,7 +119,8 @@ def machine_line(info: dict) -> str:
     return (f"{info['cpu']} ({info['simd']}), {info['cores']} cores ({info['cores_usable']} usable), "
             f"load average {info['load_average_1min']} at start; python {info['python']}, jax {info['jax']} "
             f"on {info['devices']} x {info['backend']} device '{info['device_kind']}' (x64 {info['x64']}), "
-            f"numpy {info['numpy']}, scipy {info['scipy']}; code at {info.get('code', '?')}")
+            f"numpy {info['numpy']}, scipy {info['scipy']}; jaxworm from {info.get('jaxworm_path', '?')} at "
+            f"{info.get('code', '?')}")
 
 
 def load_now() -> float:

@@ -10,7 +10,8 @@ JAX: :func:`jaxworm.simulate.evaluate` on batches of 1 to 4096 operating points 
 (:func:`jaxworm.reference.simulate_reference`) runs each point once per solver setting, on the same
 protocol and window, after one dropped warm-up run; its per-simulation time is the median over the
 points. Accuracy: the error in steady mean speed of every setting (and of jaxworm at its default step)
-against a tight reference (LSODA, rtol 1e-10, absolute tolerances 1e-4 of the defaults), relative to
+against a tight run (LSODA, rtol 1e-10, absolute tolerances 1e-4 of the defaults) of the same equations
+-- for jaxworm the reference with k_se at the face load, the quantity jaxworm carries -- relative to
 the speed or to 0.1 mm/s, whichever is larger (a point at stall moves a few um/s). Matched
 accuracy: the fastest reference setting whose largest error over the points is no larger than
 jaxworm's. Results: ``results/benchmarks/throughput[_quick].csv`` and ``.md``.
@@ -107,15 +108,22 @@ def main(argv=None) -> int:
     models = [reference.model_floats(derive(jaxworm.PROTOTYPE, d)) for d, _, _ in points]
     periods = [n_steps // integrator.steps_per_period(f, dt) for _, _, f in points]
     reference.simulate_reference(models[0], points[0][1], points[0][2], n_periods=2, n_measure=2)  # warm-up
-    tight = []
+    # tight references of both meanings of the stack load: the reference settings below integrate the
+    # default (elastic), jaxworm integrates the face-load equations, so each is scored against its own limit
+    tight, tight_face = [], []
     for (d, load, f), p, k in zip(points, models, periods, strict=True):
         r = reference.simulate_reference(p, load, f, n_periods=k, n_measure=n_measure, **TIGHT)
+        rf = reference.simulate_reference(p, load, f, n_periods=k, n_measure=n_measure, stack_load="face", **TIGHT)
         tight.append(r.speed_m_per_s)
-        print(f"tight reference {d} {load:g} N {f:g} Hz: {1e3 * r.speed_m_per_s:.6f} mm/s ({r.wall_s:.1f} s)",
-              flush=True)
-    err_jax = [mc.speed_error(v, t) for v, t in zip(speeds_jax, tight, strict=True)]
-    for (d, load, f), e in zip(points, err_jax, strict=True):
-        rows.append({"kind": "jax_error", "point": f"{d} {load:g} N {f:g} Hz", "dt_s": dt, "max_error": e})
+        tight_face.append(rf.speed_m_per_s)
+        print(f"tight reference {d} {load:g} N {f:g} Hz: {1e3 * r.speed_m_per_s:.6f} mm/s ({r.wall_s:.1f} s); "
+              f"with k_se at the face load {1e3 * rf.speed_m_per_s:.6f} mm/s", flush=True)
+    err_jax = [mc.speed_error(v, t) for v, t in zip(speeds_jax, tight_face, strict=True)]
+    gap = [mc.speed_error(t, tf) for t, tf in zip(tight, tight_face, strict=True)]
+    err_jax_elastic = [mc.speed_error(v, t) for v, t in zip(speeds_jax, tight, strict=True)]
+    for (d, load, f), e, e_el, g in zip(points, err_jax, err_jax_elastic, gap, strict=True):
+        rows.append({"kind": "jax_error", "point": f"{d} {load:g} N {f:g} Hz", "dt_s": dt, "max_error": e,
+                     "error_vs_elastic_reference": e_el, "stack_load_gap": g})
     ref_rows = []
     for method, rtol in settings:
         walls, errs, nfev = [], [], []
@@ -180,7 +188,11 @@ def main(argv=None) -> int:
                              for r in ref_rows]), "",
           f"jaxworm at its default step ({dt:.3g} s): largest speed error {e_jax:.2g} (per point "
           f"{';'.join(f'{e:.3g}' for e in err_jax)}) against the tight reference ({TIGHT['method']} rtol "
-          f"{TIGHT['rtol']:g}); errors are relative to the speed or 0.1 mm/s, whichever is larger.", "",
+          f"{TIGHT['rtol']:g}) of its own equations (k_se at the face load); against the default reference "
+          f"(k_se at the elastic stack load) {';'.join(f'{e:.3g}' for e in err_jax_elastic)}, the two "
+          f"references differing by {';'.join(f'{g:.3g}' for g in gap)}. Each solve_ivp setting is scored "
+          "against the tight run of its own equations (elastic). Errors are relative to the speed or 0.1 mm/s, "
+          "whichever is larger.", "",
           f"**Matched accuracy**: {summary['matched_setting']} (error {match['max_error']:.2g}"
           f"{'' if matched else ', no setting tested was as loose as jaxworm'}) takes "
           f"{match['per_sim_s']:.3g} s per simulation; the batched JAX path takes "

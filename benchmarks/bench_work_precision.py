@@ -14,6 +14,10 @@ absolute tolerances 1e-4 of the defaults; checked against Radau at rtol 1e-9 at 
 * :func:`scipy.integrate.solve_ivp` through :func:`jaxworm.reference.simulate_reference`: explicit RK45
   and the stiff LSODA and Radau over a range of rtol (absolute tolerances scaled with rtol), one run each.
 
+Every reference run here evaluates k_se at the current stack-top face load (``stack_load="face"``), the
+quantity jaxworm carries one step late, so that all of them converge to one solution; the gap to the
+default reference (k_se at the stack's own elastic load) is printed beside it.
+
 Results: ``results/benchmarks/work_precision[_quick].csv``, ``.md`` and ``.png``.
 """
 
@@ -27,8 +31,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _machine as mc  # noqa: E402
 
-TIGHT = {"method": "LSODA", "rtol": 1e-10, "atol_scale": 1e-4}
-CHECK = {"method": "Radau", "rtol": 1e-9, "atol_scale": 1e-3}
+#: Every reference run here evaluates k_se at the current face load, the quantity jaxworm carries (one
+#: step late), so that jaxworm and solve_ivp converge to one solution; the default reference (k_se at the
+#: stack's elastic load) is run tight once per point to show how far the two definitions lie apart.
+STACK_LOAD = "face"
+TIGHT = {"method": "LSODA", "rtol": 1e-10, "atol_scale": 1e-4, "stack_load": STACK_LOAD}
+CHECK = {"method": "Radau", "rtol": 1e-9, "atol_scale": 1e-3, "stack_load": STACK_LOAD}
 SOLVERS = {"RK45": (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), "LSODA": (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9),
            "Radau": (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)}
 SOLVERS_QUICK = {"RK45": (1e-3, 1e-4, 1e-6), "LSODA": (1e-4, 1e-6, 1e-8), "Radau": (1e-5,)}
@@ -89,12 +97,15 @@ def main(argv=None) -> int:
 
     # --- tight reference -------------------------------------------------------------------------------
     models = [reference.model_floats(derive(jaxworm.PROTOTYPE, d)) for d, _, _ in points]
-    tight = []
+    tight, gap = [], []
     for (d, ld, f), p, k in zip(points, models, periods, strict=True):
         r = reference.simulate_reference(p, ld, f, n_periods=k, n_measure=n_measure, **TIGHT)
         tight.append(r.speed_m_per_s)
-        print(f"tight {d} {ld:g} N {f:g} Hz: {1e3 * r.speed_m_per_s:.8f} mm/s, {r.wall_s:.1f} s, {r.nfev} RHS",
-              flush=True)
+        el = reference.simulate_reference(p, ld, f, n_periods=k, n_measure=n_measure,
+                                          **dict(TIGHT, stack_load="elastic"))
+        gap.append(mc.speed_error(el.speed_m_per_s, r.speed_m_per_s))
+        print(f"tight {d} {ld:g} N {f:g} Hz: {1e3 * r.speed_m_per_s:.8f} mm/s, {r.wall_s:.1f} s, {r.nfev} RHS; "
+              f"with k_se at the elastic load {1e3 * el.speed_m_per_s:.8f} mm/s ({gap[-1]:.2e} apart)", flush=True)
     chk = reference.simulate_reference(models[0], load[0], freq[0], n_periods=periods[0], n_measure=n_measure,
                                        **CHECK)
     tight_check = abs(chk.speed_m_per_s / tight[0] - 1.0)
@@ -142,7 +153,8 @@ def main(argv=None) -> int:
         for rtol in rtols:
             for i, (d, ld, f) in enumerate(points):
                 r = reference.simulate_reference(models[i], ld, f, n_periods=periods[i], n_measure=n_measure,
-                                                 method=method, rtol=rtol, atol_scale=rtol / reference.DEFAULT_RTOL)
+                                                 method=method, rtol=rtol, atol_scale=rtol / reference.DEFAULT_RTOL,
+                                                 stack_load=STACK_LOAD)
                 err = mc.speed_error(r.speed_m_per_s, tight[i]) if r.success else float("inf")
                 rows.append({"solver": method, "setting": f"rtol={rtol:g}", "dt_s": None, "rtol": rtol,
                              "point": f"{d} {ld:g} N {f:g} Hz", "speed_mm_per_s": 1e3 * r.speed_m_per_s,
@@ -171,7 +183,9 @@ def main(argv=None) -> int:
           f"{n_measure} periods ({sim_time:.3f} s simulated). Error: largest over the points of "
           f"|v - v_tight| / max(|v_tight|, 0.1 mm/s) against {TIGHT['method']} at rtol {TIGHT['rtol']:g} "
           "(itself within "
-          f"{tight_check:.1g} of {CHECK['method']} at rtol {CHECK['rtol']:g}). jaxworm's default step is "
+          f"{tight_check:.1g} of {CHECK['method']} at rtol {CHECK['rtol']:g}), every reference run with k_se at "
+          f"the current face load, the equations jaxworm integrates; the default reference (k_se at the stack's "
+          f"elastic load) lies {', '.join(f'{g:.2g}' for g in gap)} from it. jaxworm's default step is "
           f"{dt0:.3g} s, its stability bound {crit:.3g} s. Wall times: jaxworm alone = one simulation per "
           f"core; batched = per simulation in a batch of {batch} on {ndev} devices; solve_ivp = one run, one "
           "core, median over the points.", "",

@@ -60,6 +60,8 @@ DEFAULT_MAX_STEP_PERIODS = 0.02
 #: which it has converged. (Plain substitution contracts only ~0.3 per pass near full stroke, because
 #: dk_se/dP times the stack's free displacement is ~0.3; Newton converges in 2-3 passes.)
 STACK_NEWTON_PASSES = 12
+#: What "the stack load" in k_se(P) means (see :func:`make_rhs`).
+STACK_LOADS = ("elastic", "face")
 STACK_NEWTON_TOL_N = 1e-9
 
 
@@ -112,12 +114,20 @@ def load_ramp(t_over_period: float) -> float:
     return 0.5 * (1.0 - math.cos(math.pi * r))
 
 
-def make_rhs(p: dict, load_N: float, frequency_Hz: float):
+def make_rhs(p: dict, load_N: float, frequency_Hz: float, stack_load: str = "elastic"):
     """The right-hand side ``f(t, y) -> dy/dt`` (NumPy arrays of 28) for one operating point.
+
+    ``stack_load`` is the load P at which k_se(P) is evaluated: ``"elastic"`` (default) the stack's
+    own elastic load from the implicit law P = f(k_se(P)); ``"face"`` the current load on the stack
+    top's face (the quantity the JAX model carries, there lagged by one step). The two differ by the
+    stack-top inertia and damping forces, a few newtons.
 
     Written with Python floats and :mod:`math` (the state is small, so this is faster than array
     code); every formula is stated in the comments with the physics it encodes.
     """
+    if stack_load not in STACK_LOADS:
+        raise ValueError(f"stack_load must be one of {STACK_LOADS}, got {stack_load!r}")
+    face_load = stack_load == "face"
     w = p["push"]
     m_inv = [1.0 / p[k] for k in ("m_A", "m_M", "m_B", "m_s1", "m_s2", "m_nut", "m_nut", "m_top",
                                   "J_nut", "J_nut", "J_rotor", "J_rotor")]
@@ -157,7 +167,10 @@ def make_rhs(p: dict, load_N: float, frequency_Hz: float):
         dk = kse[1] + s * (2.0 * kse[2] + s * (3.0 * kse[3] + s * (4.0 * kse[4] + s * 5.0 * kse[5])))
         return k, dk / f_b
 
-    def stack_elastic_load(x, stroke):
+    def stack_elastic_load(x, stroke, p_face):
+        if face_load:  # k_se at the current face load: explicit
+            k, _ = k_se_at(p_face)
+            return ((k - k_t) * stroke - k * x) / (1.0 + w * k / k_section)
         # the implicit stack law at the current load, with the casing section in series pushing:
         #   P (1 + w k_se(P) / k_sec) = (k_se(P) - k_t) d - k_se(P) x,   d = d0(f) u/U,
         # solved by Newton's method from the load at k_se(0)
@@ -222,10 +235,9 @@ def make_rhs(p: dict, load_N: float, frequency_Hz: float):
         y_sup = w * y_A + (1.0 - w) * y_B
         v_sup = w * v_A + (1.0 - w) * v_B
         x = y_t - y_sup
-        f_stack = stack_elastic_load(x, d0 * drive) - c_stack * (v_t - v_sup)
-
         # stack top on the driving nut's face; holding nut on its support
         p_face = contact(k_face, c_face, y_t - y_d, v_t - v_d)
+        f_stack = stack_elastic_load(x, d0 * drive, p_face) - c_stack * (v_t - v_sup)
         p_hold = contact(k_hold, c_hold, y_sup - y_h, v_sup - v_h)
         dz_fd, mu_fd = lugre(z_fd, r_f * w_d, lf)
         dz_fh, mu_fh = lugre(z_fh, r_f * w_h, lf)
@@ -311,7 +323,7 @@ def simulate_reference(model, load_N: float, frequency_Hz: float, *, settle_s: f
                        n_measure: int = 8, n_periods: int | None = None, method: str = DEFAULT_METHOD,
                        rtol: float = DEFAULT_RTOL, atol_scale: float = 1.0,
                        max_step_periods: float = DEFAULT_MAX_STEP_PERIODS, samples_per_period: int = 0,
-                       first_step_s: float | None = 1e-7) -> ReferenceResult:
+                       first_step_s: float | None = 1e-7, stack_load: str = "elastic") -> ReferenceResult:
     """Simulate one operating point with :func:`scipy.integrate.solve_ivp` and measure its speed.
 
     ``model`` is a :class:`jaxworm.model.Model` (or the dict of :func:`model_floats`); ``load_N`` the
@@ -319,7 +331,7 @@ def simulate_reference(model, load_N: float, frequency_Hz: float, *, settle_s: f
     ``n_periods`` whole drive periods (default: :func:`periods_for` ``(settle_s, n_measure, f)``) and
     the speed is the mean over its last ``n_measure``. The screw position is sampled exactly at the
     period ends (``t_eval``, from the solver's dense output); ``samples_per_period > 0`` also keeps the
-    full state that many times per period in ``t`` and ``y``.
+    full state that many times per period in ``t`` and ``y``. ``stack_load`` as in :func:`make_rhs`.
     """
     p = model if isinstance(model, dict) else model_floats(model)
     if not (load_N >= 0.0 and math.isfinite(load_N)):
@@ -335,7 +347,7 @@ def simulate_reference(model, load_N: float, frequency_Hz: float, *, settle_s: f
     per = max(int(samples_per_period), 1)
     t_eval = np.arange(n * per + 1) * (period / per)
     t_eval[-1] = n * period  # exact end, no rounding past t_span
-    rhs = make_rhs(p, float(load_N), float(frequency_Hz))
+    rhs = make_rhs(p, float(load_N), float(frequency_Hz), stack_load)
     y0 = initial_state(p)
     max_step = max_step_periods * period
     kw = {} if first_step_s is None else {"first_step": first_step_s}

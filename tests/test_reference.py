@@ -8,6 +8,11 @@ Tolerances, all measured with margin on the prototype:
   within 0.1 um (measured ~0.013 um, on a 60 um stroke), the per-period advances within 0.5% and the
   nut positions and turns within 2% of their travel (measured < 0.9%);
 * steady mean speed on short runs (40 ms settling, 4 periods): within 1% (measured < 0.05%).
+
+What is left between the two at the default step is jaxworm's first-order step error (~1e-4 in speed,
+falling with the step) plus the meaning of "the stack load" in k_se(P): the reference's default solves the
+implicit stack law for the stack's own load, jaxworm carries the stack-top face load; the two differ by
+the stack top's inertia and damping forces, ~1e-4 in speed (see benchmarks/bench_work_precision.py).
 """
 
 import json
@@ -49,12 +54,12 @@ def _converged_stack_load(m, p, y, drive, stroke):
     return load
 
 
-@pytest.mark.parametrize("direction", ["push", "pull"])
-def test_reference_rhs_matches_the_jax_forces_in_the_continuous_limit(prototype, direction):
+@pytest.mark.parametrize("direction,stack_load", [("push", "elastic"), ("pull", "elastic"), ("push", "face")])
+def test_reference_rhs_matches_the_jax_forces_in_the_continuous_limit(prototype, direction, stack_load):
     m = jaxworm.derive(prototype, direction)
     p = reference.model_floats(m)
     freq, load = 120.0, 400.0
-    rhs = reference.make_rhs(p, load, freq)
+    rhs = reference.make_rhs(p, load, freq, stack_load)
     rng = np.random.default_rng(7)
     dt = 1e-11
     for _ in range(4):
@@ -64,7 +69,11 @@ def test_reference_rhs_matches_the_jax_forces_in_the_continuous_limit(prototype,
         np.testing.assert_array_equal(dy[:12], y[12:24])
         drive = float(stack.drive_fraction(freq * t))
         stroke = float(stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, freq))
-        p_stack = _converged_stack_load(m, p, y, drive, stroke)
+        if stack_load == "elastic":
+            p_stack = _converged_stack_load(m, p, y, drive, stroke)
+        else:  # the current face load, as jaxworm carries it one step late
+            pen, rate = y[7] - y[5], y[19] - y[17]
+            p_stack = max(p["k_face"] * pen + p["c_face"] * rate, 0.0) * (pen > 0)
         s = mdl.State(*[jnp.asarray(v) for v in y], jnp.asarray(p_stack))
         f, z_new, _ = mdl.forces(m, s, load_N=load * float(integrator._ramp(freq * t)), drive=drive,
                                  stroke_m=stroke, dt=dt)
@@ -147,6 +156,8 @@ def test_reference_protocol_matches_jaxworm(prototype):
         reference.simulate_reference(p, 300.0, 100.0, n_measure=3)
     with pytest.raises(ValueError):
         reference.simulate_reference(p, -1.0, 100.0)
+    with pytest.raises(ValueError):
+        reference.make_rhs(p, 300.0, 100.0, stack_load="previous")
 
 
 def test_screw_time_series_agrees_over_four_periods(prototype):

@@ -70,12 +70,16 @@ def register(sub) -> None:
     p.add_argument("--rtol", type=positive_float, default=None, metavar="R",
                    help="relative tolerance of the reference (default 1e-6; absolute tolerances per "
                    "state kind, see jaxworm.reference.ATOL_*)")
+    p.add_argument("--stack-load", choices=("elastic", "face"), default="elastic",
+                   help="the load P of the reference's k_se(P): the stack's own elastic load from the implicit "
+                   "stack law (default) or the current stack-top face load, the quantity jaxworm carries "
+                   "(one step late); they differ by the stack top's inertia and damping forces")
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
     p.set_defaults(func=cmd_validate)
 
 
 def compare(points, config, *, design=None, method: str | None = None, rtol: float | None = None,
-            tolerance: float = DEFAULT_TOLERANCE) -> dict:
+            tolerance: float = DEFAULT_TOLERANCE, stack_load: str = "elastic") -> dict:
     """Run every ``(direction, load_N, frequency_Hz)`` of ``points`` with both models.
 
     Returns a dict with the settings and one row per point: both speeds (m/s), the relative
@@ -110,7 +114,8 @@ def compare(points, config, *, design=None, method: str | None = None, rtol: flo
         n = integrator.steps_per_period(freq, res["dt_s"])
         periods = int(res["n_steps"]) // n  # the whole periods the JAX run completed
         ref = reference.simulate_reference(derive(design, direction), load, freq, n_periods=periods,
-                                           n_measure=config.n_measure, method=method, rtol=rtol)
+                                           n_measure=config.n_measure, method=method, rtol=rtol,
+                                           stack_load=stack_load)
         v_jax = float(res["speed_m_per_s"][0])
         v_ref = ref.speed_m_per_s
         diff = v_jax - v_ref
@@ -131,7 +136,7 @@ def compare(points, config, *, design=None, method: str | None = None, rtol: flo
     return {
         "settle_s": config.settle_s, "n_measure": config.n_measure,
         "reference_method": method, "reference_rtol": rtol,
-        "reference_max_step_periods": reference.DEFAULT_MAX_STEP_PERIODS,
+        "reference_max_step_periods": reference.DEFAULT_MAX_STEP_PERIODS, "reference_stack_load": stack_load,
         "jax_compile_s": compile_s, "tolerance": tolerance, "abs_floor_mm_per_s": ABS_FLOOR_M_PER_S * 1e3,
         "points": rows, "passed": all(r["passed"] for r in rows),
         "max_abs_relative_difference": max(abs(r["relative_difference"]) for r in rows),
@@ -154,7 +159,8 @@ def format_table(result: dict) -> str:
     lines.append(
         f"settle {result['settle_s']:g} s, speed over {result['n_measure']} periods; reference "
         f"{result['reference_method']} rtol {result['reference_rtol']:g}, max step "
-        f"{result['reference_max_step_periods']:g} period; tolerance {100 * result['tolerance']:g}% "
+        f"{result['reference_max_step_periods']:g} period, k_se at the {result['reference_stack_load']} "
+        f"stack load; tolerance {100 * result['tolerance']:g}% "
         f"(or {result['abs_floor_mm_per_s']:g} mm/s): {'all pass' if result['passed'] else 'FAILED'}")
     return "\n".join(lines)
 
@@ -163,7 +169,7 @@ def cmd_validate(args) -> int:
     if args.tolerance > 0.02:
         raise UsageError("--tolerance is at most 0.02 (2%)")
     result = compare(args.points, run_config(args), method=args.method, rtol=args.rtol,
-                     tolerance=args.tolerance)
+                     tolerance=args.tolerance, stack_load=args.stack_load)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
