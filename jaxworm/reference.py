@@ -50,8 +50,11 @@ ATOL_SPEED_M_PER_S = 1e-7
 ATOL_ANGULAR_SPEED_RAD_PER_S = 1e-4
 ATOL_BRISTLE_M = 1e-11
 
-#: Default integrator settings: a stiff method (the contact and bristle modes reach ~1e5..1e6 1/s),
-#: relative tolerance, and the largest step as a fraction of the drive period.
+#: Default integrator settings: a stiff method, relative tolerance, and the largest step as a fraction
+#: of the drive period. The fastest modes (contacts, bristles) reach ~6e5 rad/s against a drive of
+#: ~1e3 rad/s, so the model is only mildly stiff: explicit RK45 also works, at its stability-limited
+#: steps of ~5 us, about as fast as LSODA (benchmarks/bench_work_precision.py); Radau and BDF are
+#: slower. LSODA's error follows rtol, RK45's does not once its steps are stability-bound.
 DEFAULT_METHOD = "LSODA"
 DEFAULT_RTOL = 1e-6
 DEFAULT_MAX_STEP_PERIODS = 0.02

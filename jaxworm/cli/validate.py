@@ -64,9 +64,10 @@ def register(sub) -> None:
                    help=f"largest relative speed difference that passes (default {DEFAULT_TOLERANCE:g}; "
                    f"differences below {ABS_FLOOR_M_PER_S * 1e3:g} mm/s always pass)")
     add_run_options(p)
-    p.add_argument("--method", default=None, metavar="NAME",
-                   help="solve_ivp method of the reference (default LSODA; Radau and BDF also work; "
-                   "explicit RK45 is far too slow for this stiff model)")
+    p.add_argument("--method", default=None, choices=("LSODA", "Radau", "BDF", "RK45", "DOP853"),
+                   help="solve_ivp method of the reference (default LSODA). The model is only mildly stiff "
+                   "(fastest mode ~6e5 rad/s): explicit RK45 runs at its stability-limited ~5 us steps and "
+                   "is about as fast as LSODA; Radau and BDF are 2-3 times slower")
     p.add_argument("--rtol", type=positive_float, default=None, metavar="R",
                    help="relative tolerance of the reference (default 1e-6; absolute tolerances per "
                    "state kind, see jaxworm.reference.ATOL_*)")
