@@ -3,19 +3,23 @@
 A sweep is a list of :class:`Case` (a set of design factors, :mod:`jaxworm.factors`) crossed with
 loads and a direction. Every point's speed is the peak over drive frequency, as in the paper
 (section 4): a coarse frequency grid, then ``refine_points`` frequencies inside the grid cells either
-side of the coarse maximum. Both stages run through :func:`jaxworm.simulate.evaluate`, jit-compiled
-and vmap-ed over (design, load, frequency).
+side of the coarse maximum. Both stages run through :func:`evaluate_own_step`, the sweep's version of
+:func:`jaxworm.simulate.evaluate`: jit-compiled, vmap-ed over (design, load, frequency), with the
+same model, integrator and status codes.
 
 How the work is laid out:
 
-* one time step for the whole sweep (``SAFETY`` times the critical step of its stiffest feasible
-  design) and one run length (the settling time plus the window at the grid's lowest frequency), so
-  every kernel call has the same static step count and shape: one compilation serves every chunk;
-* the points are cut into chunks of ``chunk_points`` points; each chunk does its coarse grid and its
-  refinement in kernel calls of exactly ``batch`` runs (``chunk_points`` times the grid size and
-  times ``refine_points`` are best multiples of ``batch``), so memory stays bounded;
+* every run takes its own design's time step (``SAFETY`` times its critical step) and settling time
+  (:class:`Settling`), and measures over periods of its own frequency; the step count is traced, so
+  one compilation serves every chunk, whatever its designs, and a run's result depends on its own
+  design and operating point only;
+* the points are ordered by their runs' cost and cut into chunks of ``chunk_points`` points; each
+  chunk does its coarse grid and its refinement in kernel calls of exactly ``batch`` runs (best when
+  ``chunk_points`` times the grid size and times ``refine_points`` are multiples of ``batch``: 64 x 6
+  and 64 x 2 for 128), so memory stays bounded;
 * chunks go to ``workers`` processes, each pinned to one core with one jax device (see
-  :class:`WorkerPool` for why processes rather than devices of one process);
+  :class:`WorkerPool` for why processes rather than devices of one process); the workers compile
+  while the parent prepares the sweep;
 * every finished chunk is written to a store folder as it completes; run again with the same
   inputs, a sweep takes the finished chunks from there and computes only the rest
   (:class:`ChunkStore`), so a killed sweep loses at most the chunks in flight.
