@@ -16,8 +16,10 @@ compile excluded (each variant runs once to compile, then ``--repeats`` timed ru
 Study: ``python -m jaxworm study`` in a fresh interpreter, wall time end to end (imports, compiles,
 all nine figures, CSVs and figures), with no persistent compilation cache.
 
-Results go to ``results/benchmarks/study[_quick].md`` and ``.csv``; every row has the load average,
-because on a shared machine other processes' load is the largest source of variation.
+Each variant also reports steps per CPU-second of its own processes, which other processes' load
+affects much less than wall time. Results go to ``results/benchmarks/study[_quick].md`` and ``.csv``;
+every row has the load average, because on a shared machine other processes' load is the largest
+source of variation.
 """
 
 from __future__ import annotations
@@ -64,13 +66,15 @@ def _measure(batch: int, seconds: float, repeats: int) -> dict:
     t0 = time.perf_counter()
     sw.evaluate_own_step(*args, **kw)
     compile_s = time.perf_counter() - t0
-    times, steps = [], 0
+    times, cpus, steps = [], [], 0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = sw.evaluate_own_step(*args, **kw)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         steps = int(res["n_steps"].max()) * batch  # every lane runs to the longest run
-    return {"devices": len(jax.local_devices()), "compile_s": compile_s, "run_s": sorted(times)[len(times) // 2],
+    k = sorted(range(repeats), key=lambda i: times[i])[repeats // 2]
+    return {"devices": len(jax.local_devices()), "compile_s": compile_s, "run_s": times[k], "cpu_s": cpus[k],
             "steps": steps, "load": os.getloadavg()[0]}
 
 
@@ -98,13 +102,14 @@ def _measure_with_barrier(task):
     cfg = RunConfig(settle_s=seconds, n_measure=2)
     kw = dict(batch=batch, settling=None, min_frequency_Hz=100.0)
     sw.evaluate_own_step(designs, np.ones(batch), loads, freqs, cfg, **kw)  # compile
-    times = []
+    times, cpus = [], []
     for _ in range(repeats):
         _BARRIER.wait()  # both workers start each timed run together
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = sw.evaluate_own_step(designs, np.ones(batch), loads, freqs, cfg, **kw)
         times.append(time.perf_counter() - t0)
-    return {"run_s": times, "steps": int(res["n_steps"].max()) * batch, "load": os.getloadavg()[0]}
+        cpus.append(time.process_time() - c0)
+    return {"run_s": times, "cpu_s": cpus, "steps": int(res["n_steps"].max()) * batch, "load": os.getloadavg()[0]}
 
 
 def pinned(workers: int, batch: int, seconds: float, repeats: int) -> dict:
@@ -123,10 +128,13 @@ def pinned(workers: int, batch: int, seconds: float, repeats: int) -> dict:
         out = pool.map(_measure_with_barrier, [(batch, seconds, repeats)] * workers, chunksize=1)
     # each repeat: total steps of all workers over the slowest worker's time
     per_rep = [max(o["run_s"][r] for o in out) for r in range(repeats)]
-    run_s = sorted(per_rep)[len(per_rep) // 2]
+    k = sorted(range(repeats), key=lambda r: per_rep[r])[repeats // 2]
+    run_s = per_rep[k]
+    cpu_s = sum(o["cpu_s"][k] for o in out)
     steps = sum(o["steps"] for o in out)
     return {"variant": f"{workers} worker{'s' if workers > 1 else ''} (pinned)", "cores": workers,
-            "steps_per_s": steps / run_s, "run_s": run_s, "load": max(o["load"] for o in out)}
+            "steps_per_s": steps / run_s, "steps_per_cpu_s": steps / cpu_s, "cores_busy": cpu_s / run_s,
+            "run_s": run_s, "load": max(o["load"] for o in out)}
 
 
 def in_process(devices: int, batch: int, seconds: float, repeats: int) -> dict:
@@ -142,8 +150,9 @@ def in_process(devices: int, batch: int, seconds: float, repeats: int) -> dict:
         raise RuntimeError(out.stderr[-2000:])
     res = json.loads(out.stdout.strip().splitlines()[-1])
     name = "1 device, free" if devices == 1 else f"{devices} devices, one process (NamedSharding)"
-    return {"variant": name, "cores": 2, "steps_per_s": res["steps"] / res["run_s"], "run_s": res["run_s"],
-            "load": res["load"]}
+    return {"variant": name, "cores": 2, "steps_per_s": res["steps"] / res["run_s"],
+            "steps_per_cpu_s": res["steps"] / res["cpu_s"], "cores_busy": res["cpu_s"] / res["run_s"],
+            "run_s": res["run_s"], "load": res["load"]}
 
 
 def study(out: Path) -> dict:
@@ -188,7 +197,8 @@ def main(argv=None) -> int:
                lambda: in_process(2, args.batch, seconds, args.repeats)):
         row = fn()
         rows.append(row)
-        print(f"{row['variant']:<45} {row['steps_per_s']:.3g} steps/s (load {row['load']:.2f})", flush=True)
+        print(f"{row['variant']:<45} {row['steps_per_s']:.3g} steps/s, {row['steps_per_cpu_s']:.3g} steps per "
+              f"CPU-second, {row['cores_busy']:.2f} cores busy (load {row['load']:.2f})", flush=True)
     one = rows[0]["steps_per_s"]
     for row in rows:
         row["x_one_core"] = row["steps_per_s"] / one
@@ -211,9 +221,14 @@ def main(argv=None) -> int:
     lines += [f"Throughput: the sweep kernel on a batch of {args.batch} prototype runs per worker, "
               f"{seconds:g} s simulated each, compile excluded, median of {args.repeats}; jax "
               f"{jax.__version__}.", ""]
-    lines.append(mc.markdown_table(["variant", "cores", "sim-steps/s", "x one core", "load avg"],
-                                   [[r["variant"], r["cores"], f"{r['steps_per_s']:.3g}", f"{r['x_one_core']:.2f}",
-                                     f"{r['load']:.2f}"] for r in rows]))
+    lines += ["Steps per CPU-second (the process's CPU time) do not depend on other processes' load the way "
+              "wall time does: equal values for one and two workers mean two idle cores give twice the "
+              "throughput; a lower value means CPU time spent on something other than steps (threads "
+              "handing work between cores).", ""]
+    lines.append(mc.markdown_table(
+        ["variant", "cores", "sim-steps/s", "x one core", "steps per CPU-s", "cores busy", "load avg"],
+        [[r["variant"], r["cores"], f"{r['steps_per_s']:.3g}", f"{r['x_one_core']:.2f}",
+          f"{r['steps_per_cpu_s']:.3g}", f"{r['cores_busy']:.2f}", f"{r['load']:.2f}"] for r in rows]))
     if st:
         lines += ["", "Study (`python -m jaxworm study`, fresh interpreter, no compile cache): "
                   f"**{st['wall_s']:.1f} s** "

@@ -19,17 +19,20 @@ import numpy as np
 
 from .factors import CONTINUOUS_FACTORS
 
-#: Sampling range of every factor (multiplication factors on the prototype): wide, and inside every
-#: physical limit of :func:`jaxworm.factors.feasible` for any combination, so no sample is lost.
+#: Sampling range of every factor (multiplication factors on the prototype): wide, inside every
+#: physical limit of :func:`jaxworm.factors.feasible` for any combination (no sample is lost), and
+#: where the sweep's runs settle (a coupler wire below ~0.75 x or a stator above ~1.2 x has a
+#: rotor-coupler lag of seconds, see :class:`jaxworm.sweep.Settling`; their biased speeds would
+#: dominate the variance).
 DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
-    "coupler_wire_diameter": (0.6, 1.8),
+    "coupler_wire_diameter": (0.8, 1.8),
     "housing_thickness": (0.5, 2.0),
-    "nut_support_thickness": (0.5, 2.0),
+    "nut_support_thickness": (0.6, 2.0),
     "nut_diameter": (0.8, 1.3),
     "thread_lead": (0.6, 1.6),
     "stack_diameter": (0.9, 1.3),
     "stack_length": (0.6, 1.8),
-    "stator_diameter": (0.8, 1.5),
+    "stator_diameter": (0.8, 1.2),
 }
 
 

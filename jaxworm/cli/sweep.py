@@ -325,8 +325,8 @@ def register(sub) -> None:
                        "hypercubes, N (d + 2) designs) and estimate first-order and total Sobol indices of the "
                        "power density at each load; write DIR/sensitivity.csv, samples.csv and sensitivity.png.")
     p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
-    p.add_argument("--samples", type=positive_int, default=16, metavar="N",
-                   help="base sample size N (designs = N x 10; default 16, about two minutes on two idle cores)")
+    p.add_argument("--samples", type=positive_int, default=32, metavar="N",
+                   help="base sample size N (designs = N x 10; default 32: about 3 minutes on two idle cores)")
     p.add_argument("--loads", type=loads_arg, default=[300.0, 500.0, 700.0], metavar="LIST",
                    help="loads in N (default 300,500,700)")
     p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
