@@ -287,3 +287,28 @@ def test_sobol_indices_of_the_ishigami_function():
     assert np.all(idx["S1_ci"] > 0) and np.all(idx["ST_ci"] < 0.1)
     with pytest.raises(ValueError, match="outputs"):
         sa.sobol_indices(y[:-1], n, 3)
+
+
+@pytest.mark.slow
+def test_traced_step_counts_and_record_steps_match_the_scan():
+    import jax
+    import jax.numpy as jnp
+
+    from jaxworm import derive, integrator
+    from jaxworm.simulate import broadcast_design
+
+    dt = 1.6e-6
+    designs = broadcast_design(PROTOTYPE, 2)
+    freq, load = jnp.array([150.0, 250.0]), jnp.full(2, 400.0)
+    counts = jnp.array([3000, 4096])
+
+    def run(d, f, w, steps, record=None):
+        rec, _ = integrator.simulate(derive(d), w, f, dt, n_steps=steps, n_keep=2, record_steps=record)
+        return rec
+
+    # the sweep's way: one traced loop count for the batch, each lane recording its own length
+    shared = jax.jit(jax.vmap(run, in_axes=(0, 0, 0, None, 0)))(designs, freq, load, jnp.max(counts), counts)
+    for i, c in enumerate(counts.tolist()):
+        scan = jax.jit(jax.vmap(lambda d, f, w, c=c: run(d, f, w, c)))(designs, freq, load)  # a static count
+        for a, x in zip(scan, shared, strict=True):
+            assert np.array_equal(np.asarray(a[i]), np.asarray(x[i]))
