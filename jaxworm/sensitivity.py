@@ -80,8 +80,12 @@ def saltelli_design(n: int, bounds: dict | None = None, seed: int = 0) -> tuple[
 
 
 def _indices(fa, fb, fab):
-    var = np.var(np.concatenate([fa, fb]), ddof=1)
-    s1 = np.mean(fb[:, None] * (fab - fa[:, None]), axis=0) / var
+    both = np.concatenate([fa, fb])
+    var = np.var(both, ddof=1)
+    # centred outputs: the same estimator in expectation, with far less variance when the output's
+    # mean is large against its spread (Saltelli et al. 2010, section 3)
+    c = np.mean(both)
+    s1 = np.mean((fb - c)[:, None] * (fab - fa[:, None]), axis=0) / var
     st = 0.5 * np.mean((fa[:, None] - fab) ** 2, axis=0) / var
     return s1, st
 

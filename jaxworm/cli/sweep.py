@@ -218,10 +218,10 @@ def cmd_study(args) -> int:
 
 def cmd_sensitivity(args) -> int:
     import numpy as np
+    import pandas as pd
 
     from jaxworm import sensitivity as sa
     from jaxworm import sweep as sw
-    from jaxworm.plotting_sweep import sensitivity_bars
 
     t0 = time.perf_counter()
     out = args.out
@@ -230,49 +230,67 @@ def cmd_sensitivity(args) -> int:
     except OSError as exc:
         raise UsageError(f"cannot create folder {out}: {exc.strerror}") from None
     rows, names = sa.saltelli_design(args.samples, seed=args.seed)
-    cases = [sw.Case.of(dict(zip(names, r, strict=True)), label="sample", value=float(i)) for i, r in enumerate(rows)]
-    cfg = _config(args)
-    store = out / ".chunks"
-    if args.fresh and store.exists():
-        sw.ChunkStore(store, "", 0).remove()
-    res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points, config=cfg,
-                       chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                       progress=Progress("sensitivity"), settling=_settling(args, sw.DEFAULT_SETTLING))
     nl = len(args.loads)
-    pd_ = res.power_density_W_per_kg.reshape(len(cases), nl)
+    if args.reanalyse:
+        samples = _read_samples(out / "samples.csv", rows, names, args.loads)
+    else:
+        cases = [sw.Case.of(dict(zip(names, r, strict=True)), label="sample", value=float(i))
+                 for i, r in enumerate(rows)]
+        store = out / ".chunks"
+        if args.fresh and store.exists():
+            sw.ChunkStore(store, "", 0).remove()
+        res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points,
+                           config=_config(args), chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                           progress=Progress("sensitivity"), settling=_settling(args, sw.DEFAULT_SETTLING))
+        samples = pd.DataFrame(rows, columns=names)
+        for j, load in enumerate(args.loads):
+            samples[f"power_density_W_per_kg_{load:g}N"] = res.power_density_W_per_kg.reshape(len(cases), nl)[:, j]
+            samples[f"best_frequency_Hz_{load:g}N"] = res.best_frequency_Hz.reshape(len(cases), nl)[:, j]
+            samples[f"status_{load:g}N"] = [sw.STATUS_NAMES[s] for s in res.status.reshape(len(cases), nl)[:, j]]
+        samples["mass_kg"] = res.mass_kg.reshape(len(cases), nl)[:, 0]
+        samples.to_csv(out / "samples.csv", index=False, float_format="%.6g")
+    pd_ = np.stack([samples[f"power_density_W_per_kg_{load:g}N"].to_numpy(float) for load in args.loads], axis=1)
+    # a run without a usable frequency (its status is in samples.csv) counts as no power
     bad = ~np.isfinite(pd_)
-    if bad.any():
-        # a run without a usable frequency (status in the samples file): it counts as no power
-        pd_ = np.where(bad, 0.0, pd_)
+    pd_ = np.where(bad, 0.0, pd_)
     table = []
-    d = len(names)
     for j, load in enumerate(args.loads):
-        idx = sa.sobol_indices(pd_[:, j], args.samples, d, seed=args.seed)
+        idx = sa.sobol_indices(pd_[:, j], args.samples, len(names), seed=args.seed)
         for i, name in enumerate(names):
             table.append({"load_N": float(load), "factor": name, "S1": idx["S1"][i], "S1_ci": idx["S1_ci"][i],
                           "ST": idx["ST"][i], "ST_ci": idx["ST_ci"][i]})
-    import pandas as pd
-
     tab = pd.DataFrame(table)
     tab.to_csv(out / "sensitivity.csv", index=False, float_format="%.4g")
-    samples = pd.DataFrame(rows, columns=names)
-    for j, load in enumerate(args.loads):
-        samples[f"power_density_W_per_kg_{load:g}N"] = res.power_density_W_per_kg.reshape(len(cases), nl)[:, j]
-        samples[f"best_frequency_Hz_{load:g}N"] = res.best_frequency_Hz.reshape(len(cases), nl)[:, j]
-        samples[f"status_{load:g}N"] = [sw.STATUS_NAMES[s] for s in res.status.reshape(len(cases), nl)[:, j]]
-    samples["mass_kg"] = res.mass_kg.reshape(len(cases), nl)[:, 0]
-    samples.to_csv(out / "samples.csv", index=False, float_format="%.6g")
+    from jaxworm.plotting_sweep import sensitivity_bars
+
     sensitivity_bars(tab, out / "sensitivity.png",
                      title=f"Sobol indices of power density (Saltelli/Jansen, N = {args.samples}, "
-                     f"{len(cases)} designs)")
+                     f"{len(rows)} designs; bars: 95% bootstrap intervals)")
     wall = time.perf_counter() - t0
-    print(f"sensitivity: {len(cases)} designs x {nl} loads, {int(bad.sum())} without a usable run; wrote "
+    print(f"sensitivity: {len(rows)} designs x {nl} loads, {int(bad.sum())} without a usable run; wrote "
           f"{out / 'sensitivity.csv'}, samples.csv and sensitivity.png; wall time {wall:.1f} s")
     for load in args.loads:
         sub = tab[tab["load_N"] == float(load)].sort_values("ST", ascending=False)
         top = ", ".join(f"{r.factor} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in sub.head(3).itertuples())
         print(f"  {load:g} N: {top}")
     return 0
+
+
+def _read_samples(path, rows, names, loads):
+    import numpy as np
+    import pandas as pd
+
+    if not path.exists():
+        raise UsageError(f"--reanalyse needs {path} from an earlier run")
+    samples = pd.read_csv(path)
+    cols = [f"power_density_W_per_kg_{load:g}N" for load in loads]
+    missing = [c for c in list(names) + cols if c not in samples.columns]
+    if missing:
+        raise UsageError(f"{path} lacks the columns {', '.join(missing)}")
+    if samples.shape[0] != rows.shape[0] or not np.allclose(samples[names].to_numpy(float), rows, rtol=1e-5):
+        raise UsageError(f"{path} holds other designs than --samples {rows.shape[0] // (len(names) + 2)} "
+                         "and this --seed give")
+    return samples
 
 
 #: A lighter frequency grid for the sensitivity study (4 coarse + 2 refined runs per point, not 6 + 2):
@@ -334,5 +352,7 @@ def register(sub) -> None:
     p.add_argument("--refine-points", type=int, default=2, metavar="R",
                    help="frequencies added around each coarse peak (default 2)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the samples and the bootstrap")
+    p.add_argument("--reanalyse", action="store_true",
+                   help="recompute the indices from DIR/samples.csv of an earlier run instead of simulating")
     _add_run_options(p)
     p.set_defaults(func=cmd_sensitivity)
