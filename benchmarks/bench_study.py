@@ -161,23 +161,29 @@ def study(out: Path) -> dict:
     for k in ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"):
         env.pop(k, None)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    import resource
+
     load0 = mc.load_now()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "jaxworm", "study", "--out", str(out), "--fresh"], env=env,
                           capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)  # the study and its workers
     if proc.returncode:
         raise RuntimeError(proc.stderr[-2000:])
     line = [ln for ln in proc.stdout.splitlines() if ln.startswith("study:")][-1]
     m = re.search(r"wall time ([\d.]+) s \((\d+) worker.*?([\d.e+]+) simulated steps, ([\d.e+]+) steps/s", line)
     return {"wall_s": wall, "reported_wall_s": float(m.group(1)), "workers": int(m.group(2)),
-            "simulated_steps": float(m.group(3)), "steps_per_s": float(m.group(4)), "load_start": load0,
+            "simulated_steps": float(m.group(3)), "steps_per_s": float(m.group(4)), "cpu_s": cpu, "load_start": load0,
             "load_end": mc.load_now(), "line": line}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="throughput only, shorter runs")
+    p.add_argument("--study-only", action="store_true", help="the study only, no throughput table")
     p.add_argument("--batch", type=int, default=128, help="runs per kernel call and worker (default 128)")
     p.add_argument("--seconds", type=float, default=None, help="simulated seconds per run")
     p.add_argument("--repeats", type=int, default=3)
@@ -191,28 +197,35 @@ def main(argv=None) -> int:
 
     info = mc.describe() if hasattr(mc, "describe") else {}
     rows = []
-    for fn in (lambda: pinned(1, args.batch, seconds, args.repeats),
-               lambda: pinned(2, args.batch, seconds, args.repeats),
-               lambda: in_process(1, args.batch, seconds, args.repeats),
-               lambda: in_process(2, args.batch, seconds, args.repeats)):
-        row = fn()
-        rows.append(row)
-        print(f"{row['variant']:<45} {row['steps_per_s']:.3g} steps/s, {row['steps_per_cpu_s']:.3g} steps per "
-              f"CPU-second, {row['cores_busy']:.2f} cores busy (load {row['load']:.2f})", flush=True)
-    one = rows[0]["steps_per_s"]
-    for row in rows:
-        row["x_one_core"] = row["steps_per_s"] / one
-    print(f"two pinned workers / one: {rows[1]['x_one_core']:.2f} x")
+    name = "study_quick" if args.quick else "study"
+    if args.study_only and (mc.RESULTS / f"{name}.csv").exists():  # keep the last throughput table
+        import csv
+
+        with open(mc.RESULTS / f"{name}.csv") as fh:
+            for r in csv.DictReader(fh):
+                rows.append({k: (v if k == "variant" else float(v)) for k, v in r.items()})
+    else:
+        for fn in (lambda: pinned(1, args.batch, seconds, args.repeats),
+                   lambda: pinned(2, args.batch, seconds, args.repeats),
+                   lambda: in_process(1, args.batch, seconds, args.repeats),
+                   lambda: in_process(2, args.batch, seconds, args.repeats)):
+            row = fn()
+            rows.append(row)
+            print(f"{row['variant']:<45} {row['steps_per_s']:.3g} steps/s, {row['steps_per_cpu_s']:.3g} steps per "
+                  f"CPU-second, {row['cores_busy']:.2f} cores busy (load {row['load']:.2f})", flush=True)
+        one = rows[0]["steps_per_s"]
+        for row in rows:
+            row["x_one_core"] = row["steps_per_s"] / one
+        print(f"two pinned workers / one: {rows[1]['x_one_core']:.2f} x")
 
     st = None
     if not args.quick:
         out = Path(args.study_out) if args.study_out else Path(tempfile.mkdtemp(prefix="jaxworm-study-"))
         st = study(out)
         print(f"study end to end: {st['wall_s']:.1f} s wall ({st['workers']} workers, {st['simulated_steps']:.3g} "
-              f"simulated steps, {st['steps_per_s']:.3g} steps/s overall incl. compile; load "
-              f"{st['load_start']:.2f} -> {st['load_end']:.2f})")
+              f"simulated steps, {st['steps_per_s']:.3g} steps/s overall incl. compile; {st['cpu_s']:.0f} CPU-s; "
+              f"load {st['load_start']:.2f} -> {st['load_end']:.2f})")
 
-    name = "study_quick" if args.quick else "study"
     mc.RESULTS.mkdir(parents=True, exist_ok=True)
     mc.write_csv(mc.RESULTS / f"{name}.csv", [dict(r) for r in rows])
     lines = [f"# Study benchmark{' (quick)' if args.quick else ''}", ""]
@@ -234,7 +247,9 @@ def main(argv=None) -> int:
                   f"**{st['wall_s']:.1f} s** "
                   f"wall end to end, {st['workers']} workers, {st['simulated_steps']:.3g} simulated steps, "
                   f"{st['steps_per_s']:.3g} steps/s overall (compile and start-up included); load average "
-                  f"{st['load_start']:.2f} at start, {st['load_end']:.2f} at end.", "", f"    {st['line']}"]
+                  f"{st['load_start']:.2f} at start, {st['load_end']:.2f} at end. The study and its workers used "
+                  f"{st['cpu_s']:.0f} CPU-seconds: with two idle cores that is at least {st['cpu_s'] / 2:.0f} s "
+                  "of wall time.", "", f"    {st['line']}"]
     (mc.RESULTS / f"{name}.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {mc.RESULTS / (name + '.md')}")
     return 0
