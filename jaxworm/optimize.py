@@ -190,13 +190,17 @@ def _al_term(g, lam, mu):
 
 def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0.15, mu: float = 10.0,
              outer_every: int = 8, tol: float = 1e-3, x0: Mapping[str, float] | None = None, f0: float | None = None,
-             base: Design | None = None, rel_step: float = grd.DEFAULT_REL_STEP,
+             base: Design | None = None, rel_step: float = grd.DEFAULT_REL_STEP, screen: int = 0, seed: int = 0,
              log: Callable[[dict], None] | None = None) -> dict:
     """Run the optimisation (see the module docstring) and return the path and the best iterate.
 
     Every iteration costs one batch of ``2 (k+1) + 1`` runs per point (one point, two with the stall
-    constraint). Returns ``path`` (one dict per iteration), ``best`` (the best feasible iterate or
-    None), ``runs`` (simulated runs in all) and the problem's settings.
+    constraint). The start is ``x0`` (default the base design) at ``f0`` (default the best of a coarse
+    frequency scan), or, with ``screen`` > 0, the best of a Latin-hypercube screening of that many
+    runs (seeded with ``seed``): the landscape has more than one hill, and a local method started at
+    the prototype climbs the nearest. Returns ``path`` (one dict per iteration), ``best`` (the best
+    feasible iterate or None), ``runs`` (simulated runs in all, screening included), ``start`` and
+    the problem's settings.
     """
     from .prototype import PROTOTYPE
 
@@ -208,13 +212,21 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
     var = _Vars(p)
     w = direction_weight(p.direction)
     x_init = np.array([(x0 or {}).get(n, 1.0) for n in names])
+    runs = 0
+    start = {"kind": "given" if x0 else "base design"}
+    if screen > 0:
+        sc = budget_sweep(p, screen, seed=seed, base=b0)
+        runs += sc["runs"]
+        if sc["best"] is not None:
+            x_init = np.array([sc["best"][n] for n in names])
+            f0 = [sc["best"]["frequency_Hz"]] + ([sc["best"]["stall_frequency_Hz"]] if var.nf > 1 else [])
+            start = {"kind": "screening", "runs": sc["runs"], **sc["best"]}
     x_init = np.clip(x_init, p.lo + 1e-3 * (p.hi - p.lo), p.hi - 1e-3 * (p.hi - p.lo))
     # one step and one run length for the whole optimisation: one compiled kernel
     corners = np.stack([p.lo, p.hi, x_init])
     designs = jax.vmap(fmap)(grd._base_batch(base_m, 3), jnp.asarray(corners))
     dt = choose_time_step(designs, np.full(3, w), p.config)
     n_steps = p.config.n_steps(p.frequency_bounds_Hz[0], dt)
-    runs = 0
     if f0 is None:
         # start at the best of a coarse geometric frequency grid (its runs count in the budget)
         grid = np.geomspace(*p.frequency_bounds_Hz, START_GRID_POINTS)
@@ -310,7 +322,7 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
             lam_user = np.maximum(0.0, lam_user + mu * gs)
             lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
     return {"problem": _problem_dict(p), "path": path, "best": best, "runs": runs, "dt_s": dt, "n_steps": n_steps,
-            "iterations": iterations, "learning_rate": learning_rate, "rel_step": rel_step}
+            "iterations": iterations, "learning_rate": learning_rate, "rel_step": rel_step, "start": start}
 
 
 def _problem_dict(p: Problem) -> dict:
@@ -414,6 +426,8 @@ def budget_sweep(problem: Problem, runs: int, *, seed: int = 0, base: Design | N
     if np.isfinite(score[i]):
         best = {**{nm: float(v) for nm, v in zip(names, x[i])}, "frequency_Hz": float(f[i, 0]),
                 "power_density_W_per_kg": float(score[i])}
+        if stall:
+            best["stall_frequency_Hz"] = float(f[i, 1])
     return {"samples": n, "runs": n * per, "best": best, "feasible_samples": int(np.sum(np.isfinite(score)))}
 
 
@@ -430,7 +444,8 @@ def optimize_all(problem: Problem, materials=None, *, sweep_factors=(1,), seed: 
     for mat in mats:
         pm = dataclasses.replace(problem, material=mat)
         t = time.perf_counter()
-        res = optimize(pm, log=(lambda row, mat=mat: log({"material": mat, **row})) if log else None, **kw)
+        res = optimize(pm, log=(lambda row, mat=mat: log({"material": mat, **row})) if log else None,
+                       seed=seed + 1000, **kw)  # the screening draws other samples than the baseline
         res["seconds"] = time.perf_counter() - t
         res["sweeps"] = []
         for mult in sweep_factors:

@@ -61,7 +61,7 @@ def test_short_optimisation_improves_and_is_verified(tmp_path):
     out = tmp_path / "o.json"
     rc = main(["optimize", "--load", "500", "--material", "2A12", "--factors", "stack_diameter,stator_diameter",
                "--bounds", "stack_diameter=0.9:1.3", "--bounds", "stator_diameter=0.8:1.5",
-               "--constraint", "mass<=0.9", "--iterations", "4", "--lr", "0.3",
+               "--constraint", "mass<=0.9", "--iterations", "4", "--lr", "0.3", "--screen", "8",
                "--settle", "0.03", "--measure-periods", "2", "--out", str(out)])
     assert rc == 0
     res = json.loads(out.read_text())

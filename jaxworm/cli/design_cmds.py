@@ -87,6 +87,9 @@ def register(sub) -> None:
     p.add_argument("--iterations", type=positive_int, default=40, metavar="K", help="Adam iterations (default 40)")
     p.add_argument("--lr", type=positive_float, default=0.15, metavar="ETA",
                    help="Adam learning rate in the sigmoid-reparametrised variables (default 0.15, cosine decay)")
+    p.add_argument("--screen", type=int, default=128, metavar="RUNS",
+                   help="start Adam from the best of a Latin-hypercube screening of this many runs (counted in "
+                   "the budget; 0 starts from the prototype; default 128)")
     p.add_argument("--sweep-budgets", default="1", metavar="LIST",
                    help="sweep budgets as multiples of the optimiser's simulated runs (default 1)")
     p.add_argument("--seed", type=int, default=0)
@@ -242,7 +245,7 @@ def _optimize(args) -> int:
 
     t = time.perf_counter()
     res = opt.optimize_all(problem, iterations=args.iterations, learning_rate=args.lr, sweep_factors=budgets,
-                           seed=args.seed, log=log)
+                           seed=args.seed, screen=args.screen, log=log)
     res["seconds"] = time.perf_counter() - t
     args.out.write_text(json.dumps(res, indent=1, default=_json_default))
     plot = args.plot or args.out.with_suffix(".png")
