@@ -10,12 +10,9 @@ is exactly i / N and the screw position is sampled at the end of every whole per
 smallest count whose step does not exceed the ``dt`` asked for. Every run of a batch takes the same
 number of steps, i.e. about the same simulated time, whatever its frequency.
 
-Step size: an undamped mode is stable for dt < 2 / omega, a damped one for
-dt < 2 (sqrt(1 + zeta^2) - zeta) / omega. Each degree of freedom's frequency is bounded in the spirit
-of Gershgorin's theorem on M^-1 K, omega_i^2 <= 2 K_ii / m_i, with every contact at its stiffest
-branch and the LuGre bristles at the largest normal load (the thread's coupling of axial position and
-turn is left out of the row sums; the measured fastest mode, 5.6e5 rad/s, stays below the bound);
-damping adds the bound dt < m_i / c_ii.
+Step size: the scheme is stable for dt < 2 / omega_max. omega_max is bounded by Gershgorin's theorem
+on M^-1 K, omega_max^2 <= max_i 2 K_ii / m_i, with every contact at its stiffest branch and the LuGre
+bristles at the largest normal load; damping adds the bound dt < m_i / c_ii.
 """
 
 from __future__ import annotations
@@ -70,11 +67,8 @@ def critical_time_step(m: mdl.Model):
         m.c_coupler, m.c_coupler,
     ])
     mass = jnp.stack(mdl.inertias(m))
-    # a damped oscillator under symplectic Euler is stable for omega dt < 2 (sqrt(1 + zeta^2) - zeta)
-    omega = jnp.sqrt(2.0 * k_diag / mass)
-    zeta = c_diag / (2.0 * mass * omega)
-    dt_osc = jnp.min(2.0 * (jnp.sqrt(1.0 + zeta**2) - zeta) / omega)
-    return jnp.minimum(dt_osc, jnp.min(mass / c_diag))
+    omega_max = jnp.sqrt(jnp.max(2.0 * k_diag / mass))
+    return jnp.minimum(2.0 / omega_max, jnp.min(mass / c_diag))
 
 
 def default_time_step(m: mdl.Model):
