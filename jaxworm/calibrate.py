@@ -128,12 +128,17 @@ def synthetic_data(design: Design, loads_N, frequencies_Hz, *, direction: str = 
 def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Design | None = None,
         start: Mapping[str, float] | None = None, config: RunConfig = grd.DEFAULT_CONFIG, iterations: int = 12,
         rel_step: float = grd.DEFAULT_REL_STEP, lower: float = 0.1, upper: float = 10.0, tol: float = 1e-4,
+        screen: int = 0, screen_span: float = 2.0, starts: int = 1, seed: int = 0,
         log: Callable[[dict], None] | None = None) -> dict:
     """Levenberg-Marquardt fit of ``params`` (Design fields, in log space) to ``data``.
 
     ``design`` is the starting design (the prototype by default), ``start`` overrides some starting
-    values; each parameter stays within [``lower``, ``upper``] times its starting value. Returns the
-    fitted values, standard errors, correlations, residuals and the iteration log.
+    values; each parameter stays within [``lower``, ``upper``] times its starting value. The sum of
+    squares can have more than one minimum (a speed peak moves past a data frequency as the motor
+    parameters change), so ``screen`` > 0 first evaluates that many Latin-hypercube points within
+    ``screen_span`` times the start either way (plain runs) and LM runs from the ``starts`` best
+    points found (the start included); the lowest minimum wins. Returns the fitted values, standard
+    errors, correlations, residuals, the iteration log of the winning start and every start's end.
     """
     from .prototype import PROTOTYPE
 
@@ -167,39 +172,28 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
         resid = 1e3 * r["speed_m_per_s"] - data.speed_mm_s
         return resid, J, r["status"]
 
-    lam = 1e-2
-    resid, J, status = evaluate(q, True)
-    cost = float(resid @ resid)
-    history = [{"iteration": 0, **dict(zip(params, np.exp(q).tolist())), "rms_mm_s": float(np.sqrt(cost / n)),
-                "lambda": lam}]
-    if log:
-        log(history[-1])
-    for it in range(1, iterations + 1):
-        A = J.T @ J
-        g = J.T @ resid
-        accepted = False
-        for _ in range(6):
-            step = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
-            q_new = np.clip(q + step, log_lo, log_hi)
-            r_new, _, st_new = evaluate(q_new, False)
-            c_new = float(r_new @ r_new)
-            if np.isfinite(c_new) and c_new < cost:
-                accepted = True
-                break
-            lam *= 10.0
-        if not accepted:
-            break
-        rel_change = float(np.max(np.abs(q_new - q)))
-        q, lam = q_new, max(lam / 10.0, 1e-6)
-        improvement = (cost - c_new) / max(cost, 1e-30)
-        resid, J, status = evaluate(q, True)
-        cost = float(resid @ resid)
-        history.append({"iteration": it, **dict(zip(params, np.exp(q).tolist())),
-                        "rms_mm_s": float(np.sqrt(cost / n)), "lambda": lam})
-        if log:
-            log(history[-1])
-        if rel_change < tol or improvement < 1e-6:
-            break
+    candidates = [q]
+    screened = []
+    if screen > 0:
+        from .optimize import latin_hypercube
+
+        u = latin_hypercube(screen, k, np.random.default_rng(seed))
+        qs = q[None, :] + np.log(screen_span) * (2.0 * u - 1.0)
+        theta = np.concatenate([np.repeat(np.exp(qs), n, axis=0), np.tile(data.frequency_Hz, screen)[:, None]], 1)
+        r = grd.plain_values(grd._base_batch(d0, screen * n), theta, np.tile(push, screen),
+                             np.tile(data.load_N, screen), to_design=fmap, dt_s=dt, n_steps=n_steps, config=config)
+        res_s = (1e3 * r["speed_m_per_s"]).reshape(screen, n) - data.speed_mm_s[None, :]
+        costs = np.where(np.all(np.isfinite(res_s), 1), np.sum(res_s**2, 1), np.inf)
+        order = np.argsort(costs)
+        screened = [{"rms_mm_s": float(np.sqrt(costs[i] / n)), **dict(zip(params, np.exp(qs[i]).tolist()))}
+                    for i in order[:max(starts, 1)]]
+        candidates += [qs[i] for i in order[:max(starts - 1, 0)]]
+    ends = []
+    for c, q0 in enumerate(candidates):
+        out = _lm(evaluate, q0, n, params, iterations, log_lo, log_hi, tol, log, c)
+        ends.append(out)
+    best = min(ends, key=lambda e: e["cost"])
+    q, resid, J, status, history, cost = (best[key] for key in ("q", "resid", "J", "status", "history", "cost"))
     dof = max(n - k, 1)
     s2 = cost / dof
     try:
@@ -221,6 +215,49 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
                       for d, ld, f, v, r, s in zip(data.direction, data.load_N, data.frequency_Hz, data.speed_mm_s,
                                                    resid, status)],
         "history": history,
+        "screened": screened,
+        "starts": [{"start": dict(zip(params, np.exp(e["q0"]).tolist())),
+                    "end": dict(zip(params, np.exp(e["q"]).tolist())), "rms_mm_s": float(np.sqrt(e["cost"] / n))}
+                   for e in ends],
         "dt_s": dt,
         "n_steps": n_steps,
     }
+
+
+def _lm(evaluate, q, n, params, iterations, log_lo, log_hi, tol, log, label):
+    """Levenberg-Marquardt from ``q``: the end point, its residuals, Jacobian and history."""
+    q0 = q
+    lam = 1e-2
+    resid, J, status = evaluate(q, True)
+    cost = float(resid @ resid)
+    history = [{"start": label, "iteration": 0, **dict(zip(params, np.exp(q).tolist())),
+                "rms_mm_s": float(np.sqrt(cost / n)), "lambda": lam}]
+    if log:
+        log(history[-1])
+    for it in range(1, iterations + 1):
+        A = J.T @ J
+        g = J.T @ resid
+        accepted = False
+        for _ in range(6):
+            step = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
+            q_new = np.clip(q + step, log_lo, log_hi)
+            r_new, _, _ = evaluate(q_new, False)
+            c_new = float(r_new @ r_new)
+            if np.isfinite(c_new) and c_new < cost:
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted:
+            break
+        rel_change = float(np.max(np.abs(q_new - q)))
+        q, lam = q_new, max(lam / 10.0, 1e-6)
+        improvement = (cost - c_new) / max(cost, 1e-30)
+        resid, J, status = evaluate(q, True)
+        cost = float(resid @ resid)
+        history.append({"start": label, "iteration": it, **dict(zip(params, np.exp(q).tolist())),
+                        "rms_mm_s": float(np.sqrt(cost / n)), "lambda": lam})
+        if log:
+            log(history[-1])
+        if rel_change < tol or improvement < 1e-6:
+            break
+    return {"q0": q0, "q": q, "resid": resid, "J": J, "status": status, "history": history, "cost": cost}

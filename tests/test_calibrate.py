@@ -62,7 +62,7 @@ def test_calibrate_cli(tmp_path):
                "--frequencies", "80,140,200", "--settle", "0.05", "--measure-periods", "2"])
     assert rc == 0 and data.is_file()
     out = tmp_path / "fit.json"
-    rc = main(["calibrate", "--data", str(data), "--params", "husm_speed_level", "--iterations", "6",
+    rc = main(["calibrate", "--data", str(data), "--params", "husm_speed_level", "--iterations", "6", "--screen", "4",
                "--settle", "0.05", "--measure-periods", "2", "--out", str(out)])
     assert rc == 0
     import json

@@ -111,6 +111,11 @@ def register(sub) -> None:
                    "bond_layer_stiffness_N_per_m)")
     p.add_argument("--start", action="append", default=[], metavar="FIELD=VALUE", help="starting value (repeatable)")
     p.add_argument("--iterations", type=positive_int, default=12, metavar="K")
+    p.add_argument("--screen", type=int, default=32, metavar="K",
+                   help="Latin-hypercube points (within 2x of the start either way) screened for LM starts; "
+                   "0 starts from the given values only (default 32)")
+    p.add_argument("--starts", type=positive_int, default=3, metavar="K",
+                   help="LM runs: from the start and the best screened points (default 3)")
     p.add_argument("--out", type=output_path, default=None, metavar="F.json", help="fit report (JSON)")
     p.add_argument("--make-data", type=output_path, default=None, metavar="F.csv",
                    help="write synthetic data from the model (prototype with --truth changes) and exit")
@@ -348,12 +353,14 @@ def _calibrate(args) -> int:
 
     def log(row):
         vals = " ".join(f"{p}={row[p]:.5g}" for p in params)
-        print(f"it {row['iteration']:2d} rms {row['rms_mm_s']:.4f} mm/s | {vals}", flush=True)
+        print(f"start {row['start']} it {row['iteration']:2d} rms {row['rms_mm_s']:.4f} mm/s | {vals}", flush=True)
 
     t = time.perf_counter()
     res = cal.fit(data, params=params, start=fields(args.start, "--start"), config=cfg, iterations=args.iterations,
-                  log=log)
+                  screen=args.screen, starts=args.starts, seed=args.seed, log=log)
     res["seconds"] = time.perf_counter() - t
+    for i, st in enumerate(res["starts"]):
+        print(f"start {i}: rms {st['rms_mm_s']:.4f} mm/s from " + " ".join(f"{p}={st['start'][p]:.4g}" for p in params))
     print(f"\nfitted ({len(data.load_N)} rows, rms residual {res['rms_mm_s']:.4f} mm/s, {res['seconds']:.0f} s):")
     for p in params:
         print(f"  {p:32s} {res['fitted'][p]:.6g}  (start {res['start'][p]:.6g}, "
