@@ -88,3 +88,13 @@ def test_cli_rejects_bad_constraints(tmp_path):
     assert main(["optimize", "--constraint", "speed>3", "--out", str(out)]) == 2
     assert main(["optimize", "--bounds", "stack_length=1", "--out", str(out)]) == 2
     assert main(["optimize", "--factors", "bogus", "--out", str(out)]) == 2
+
+
+def test_stall_load_bracketing():
+    from jaxworm.cli.design_cmds import stall_load
+
+    assert stall_load([500, 700, 900], [2e-3, 1e-3, 0.0]) == (pytest.approx(898.0), "inside")
+    assert stall_load([700, 500], [0.0, 0.0]) == (500.0, "below")  # never moves: an upper bound
+    assert stall_load([500, 700], [1e-3, 1e-3]) == (700.0, "beyond")  # still moves: a lower bound
+    load, where = stall_load([500, 700, 900], [1e-3, 2e-6, -1e-3])  # slips back past the stall
+    assert where == "inside" and 500 < load <= 700

@@ -139,8 +139,10 @@ def register(sub) -> None:
     p.add_argument("--load", type=positive_float, default=500.0, metavar="N")
     p.add_argument("--samples", type=positive_int, default=64, metavar="K", help="designs per material (default 64)")
     p.add_argument("--materials", default="45_steel,2A12", metavar="LIST")
-    p.add_argument("--stall-loads", type=loads_arg, default=np.array([700.0, 1000.0, 1400.0, 2000.0]),
-                   metavar="LIST", help="loads (N) that bracket the stall load (default 700,1000,1400,2000)")
+    p.add_argument("--stall-loads", type=loads_arg, default=np.array([600.0, 800.0, 1000.0, 1300.0, 1600.0, 2000.0,
+                                                                       2500.0]),
+                   metavar="LIST", help="loads (N) that bracket the stall load (default 600,800,1000,1300,1600,2000,"
+                   "2500)")
     p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="sweep worker processes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--optimum", type=Path, default=None, metavar="F.json", help="mark an optimize result on the plot")
@@ -382,7 +384,6 @@ def _pareto(args) -> int:
     from jaxworm import factors as fct
     from jaxworm import optimize as opt
     from jaxworm import sweep
-    from jaxworm.performance import stall_load
 
     mats = [m.strip() for m in args.materials.split(",") if m.strip()]
     for m in mats:
@@ -409,16 +410,15 @@ def _pareto(args) -> int:
     for c, (m, f) in enumerate(meta):
         sp = np.nan_to_num(res.speed_m_per_s[c * nl:(c + 1) * nl], nan=0.0)
         k = c * nl + i_load
-        stall = stall_load(loads, sp)
+        stall, where = stall_load(loads, sp)
         rows.append({"material": m, **{n: f[n] for n in names}, "mass_kg": float(res.mass_kg[k]),
                      "power_density_W_per_kg": float(res.power_density_W_per_kg[k]),
-                     "best_frequency_Hz": float(res.best_frequency_Hz[k]),
-                     "stall_load_N": stall if np.isfinite(stall) else float(loads[-1]),
-                     "stall_beyond_grid": not np.isfinite(stall),
-                     "status": sweep.STATUS_NAMES[int(res.status[k])]})
+                     "best_frequency_Hz": float(res.best_frequency_Hz[k]), "stall_load_N": stall,
+                     "stall_bracket": where, "status": sweep.STATUS_NAMES[int(res.status[k])]})
     pdv = np.array([r["power_density_W_per_kg"] for r in rows])
     stv = np.array([r["stall_load_N"] for r in rows])
-    good = np.isfinite(pdv)
+    # a stall load beyond the grid is only a lower bound: such designs stay out of the front
+    good = np.isfinite(pdv) & np.array([r["stall_bracket"] == "inside" for r in rows])
     for i, r in enumerate(rows):
         dominated = np.any(good & (pdv >= pdv[i]) & (stv >= stv[i]) & ((pdv > pdv[i]) | (stv > stv[i])))
         r["pareto"] = bool(good[i] and not dominated)
@@ -436,6 +436,25 @@ def _pareto(args) -> int:
     _plot_pareto(rows, front, args, plot)
     print(f"wrote {args.out} and {plot}")
     return 0
+
+
+def stall_load(loads, speeds, threshold: float = 1e-5) -> tuple[float, str]:
+    """Load (N) at which the peak speed falls to ``threshold`` (m/s), and where that lies.
+
+    Linear interpolation between the last load that still moves the screw and the first that does
+    not; ``"inside"`` when bracketed, ``"beyond"`` (the largest load, a lower bound) when the screw
+    still moves there, ``"below"`` (the smallest load, an upper bound) when it does not move at all.
+    """
+    order = np.argsort(loads)
+    ld, sp = np.asarray(loads, float)[order], np.asarray(speeds, float)[order]
+    stopped = np.nonzero(sp <= threshold)[0]
+    if stopped.size == 0:
+        return float(ld[-1]), "beyond"
+    i = int(stopped[0])
+    if i == 0:
+        return float(ld[0]), "below"
+    frac = np.clip((sp[i - 1] - threshold) / (sp[i - 1] - sp[i]), 0.0, 1.0)
+    return float(ld[i - 1] + frac * (ld[i] - ld[i - 1])), "inside"
 
 
 def _dc_replace(cfg, **kw):
