@@ -10,9 +10,12 @@ is exactly i / N and the screw position is sampled at the end of every whole per
 smallest count whose step does not exceed the ``dt`` asked for. Every run of a batch takes the same
 number of steps, i.e. about the same simulated time, whatever its frequency.
 
-Step size: the scheme is stable for dt < 2 / omega_max. omega_max is bounded by Gershgorin's theorem
-on M^-1 K, omega_max^2 <= max_i 2 K_ii / m_i, with every contact at its stiffest branch and the LuGre
-bristles at the largest normal load; damping adds the bound dt < m_i / c_ii.
+Step size: an undamped mode is stable for dt < 2 / omega, a damped one for
+dt < 2 (sqrt(1 + zeta^2) - zeta) / omega. Each degree of freedom's frequency is bounded in the spirit
+of Gershgorin's theorem on M^-1 K, omega_i^2 <= 2 K_ii / m_i, with every contact at its stiffest
+branch and the LuGre bristles at the largest normal load (the thread's coupling of axial position and
+turn is left out of the row sums; the measured fastest mode, 5.6e5 rad/s, stays below the bound);
+damping adds the bound dt < m_i / c_ii.
 """
 
 from __future__ import annotations
@@ -26,8 +29,10 @@ import jax.numpy as jnp
 from . import model as mdl
 from . import stack
 
-#: Fraction of the critical step used by default.
-SAFETY = 0.5
+#: Fraction of the critical step used by default. 0.55 of the damped limit (3.03e-6 s for the
+#: prototype) gives 1.67e-6 s, the step every calibration, validation and gradient check was made at;
+#: the margin to the limit is still a factor 1.8 (the step-halving test shows the speed converged there).
+SAFETY = 0.55
 #: The load is ramped in smoothly over this many drive periods.
 RAMP_PERIODS = 1.0
 
@@ -67,8 +72,11 @@ def critical_time_step(m: mdl.Model):
         m.c_coupler, m.c_coupler,
     ])
     mass = jnp.stack(mdl.inertias(m))
-    omega_max = jnp.sqrt(jnp.max(2.0 * k_diag / mass))
-    return jnp.minimum(2.0 / omega_max, jnp.min(mass / c_diag))
+    # a damped oscillator under symplectic Euler is stable for omega dt < 2 (sqrt(1 + zeta^2) - zeta)
+    omega = jnp.sqrt(2.0 * k_diag / mass)
+    zeta = c_diag / (2.0 * mass * omega)
+    dt_osc = jnp.min(2.0 * (jnp.sqrt(1.0 + zeta**2) - zeta) / omega)
+    return jnp.minimum(dt_osc, jnp.min(mass / c_diag))
 
 
 def default_time_step(m: mdl.Model):

@@ -107,7 +107,7 @@ def add_direction(parser: argparse.ArgumentParser) -> None:
 
 def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=positive_float, default=None, metavar="S",
-                        help="largest integration step in seconds (default: half the stability limit "
+                        help="largest integration step in seconds (default: 0.55 of the stability limit "
                         "of the stiffest mode, about 1.7e-6 s for the prototype); a step above the "
                         "limit is refused")
     parser.add_argument("--settle", type=nonnegative_float, default=0.4, metavar="S",
