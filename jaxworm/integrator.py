@@ -72,11 +72,22 @@ def critical_time_step(m: mdl.Model):
         m.c_coupler, m.c_coupler,
     ])
     mass = jnp.stack(mdl.inertias(m))
-    # a damped oscillator under symplectic Euler is stable for omega dt < 2 (sqrt(1 + zeta^2) - zeta)
-    omega = jnp.sqrt(2.0 * k_diag / mass)
-    zeta = c_diag / (2.0 * mass * omega)
-    dt_osc = jnp.min(2.0 * (jnp.sqrt(1.0 + zeta**2) - zeta) / omega)
-    return jnp.minimum(dt_osc, jnp.min(mass / c_diag))
+    # Gershgorin: omega_i^2 <= (K_ii + sum_j |K_ij|) / m_i <= 2 K_ii / m_i (each coupling spring's
+    # off-diagonal entries are bounded by the diagonal it contributes to)
+    return jnp.min(damped_stable_step(2.0 * k_diag, c_diag, mass))
+
+
+def damped_stable_step(k, c, mass):
+    """Largest stable step (s) of symplectic Euler (v first, damping explicit) on m x'' + c x' + k x = 0.
+
+    The step maps (x, v) by A = [[1 - h^2 w^2, h (1 - 2 z w h)], [-h w^2, 1 - 2 z w h]] with
+    w^2 = k / m, 2 z w = c / m: det A = 1 - h c / m and tr A = 2 - h^2 w^2 - h c / m, and Jury's test
+    gives stability for (w h)^2 + 4 z (w h) < 4, i.e. w h < 2 (sqrt(1 + z^2) - z), and for h < 2 m / c;
+    the pure-damping bound is taken as m / c (the damper alone does not overshoot).
+    """
+    omega = jnp.sqrt(k / mass)
+    zeta = c / (2.0 * mass * omega)
+    return jnp.minimum(2.0 * (jnp.sqrt(1.0 + zeta**2) - zeta) / omega, jnp.divide(mass, c))
 
 
 def default_time_step(m: mdl.Model):
