@@ -7,6 +7,7 @@ The problem, for one tube material (a category: :func:`optimize_all` enumerates 
     subject to v(x, f_s; F_s) >= v_stall   (optional: stall load >= F_s, with its own frequency f_s)
                M(x) <= M_max               (optional: mass budget)
                every physical limit of jaxworm.factors.constraint_margins(x) > 0
+               K tau(x) <= T_settle        (the run settles: see below)
 
 * Bounds by reparametrisation: x = lo + (hi - lo) sigmoid(z), f = exp(log f_lo + log(f_hi/f_lo)
   sigmoid(z_f)); Adam (optax) works on the unbounded z.
@@ -16,14 +17,23 @@ The problem, for one tube material (a category: :func:`optimize_all` enumerates 
 * Constraints by an augmented Lagrangian: the penalty (max(0, lambda + mu g)^2 - lambda^2) / (2 mu)
   for every g <= 0 (each scaled to O(1)); the multipliers are updated every ``outer_every``
   iterations, lambda <- max(0, lambda + mu g).
+* Settled runs only. Every run starts with the rotors at rest, and the slowest start-up mode is the
+  rotor relaxing on its coupler, tau = (dT/domega) / k_c (:func:`jaxworm.sweep.coupler_time_constant`;
+  0.084 s for the prototype, ~ xi^-4 in the coupler wire, ~ Du^7.5 in the stator). A run of T_settle
+  (``config.settle_s``) settling measures a steady speed only if T_settle covers K = ``settle_taus``
+  time constants (3, the rule by which sweeps flag a run ``not_steady``). Without this constraint
+  the optimiser finds a thin coupler wire and a large stator, whose start-up transient still carries
+  the nut at the end of the settling time and reads as a high speed that the actuator never keeps.
+  Only an ``ok`` status counts as a feasible iterate or sweep sample.
 * Gradients are :mod:`jaxworm.gradients`' central differences (the slope of the smoothed speed,
   see that module for why not the pathwise derivative), one vmapped batch per iteration.
 
 Every iterate is logged (factors, frequency, objective, constraints, status). The result is the
 best iterate that satisfies the constraints (within ``tol``), and :func:`verify` re-evaluates it by a
-plain simulation -- the peak over frequency of :func:`jaxworm.simulate.peak_over_frequency` -- next
-to the prototype and next to the best point of a Latin-hypercube sweep given the same number of
-simulated runs (:func:`budget_sweep`).
+plain simulation -- the peak over frequency, without derivatives -- next to the prototype and next to the best point of a Latin-hypercube sweep given the same number of
+simulated runs (:func:`budget_sweep`). The verification runs every design at its own step and its
+own settling time of ``VERIFY_SETTLING`` time constants (:func:`jaxworm.sweep.peak_chunk`), a longer
+run than the optimiser's and another code path.
 """
 
 from __future__ import annotations
@@ -44,7 +54,9 @@ from . import gradients as grd
 from . import observables
 from .design import Design
 from .model import direction_weight
-from .simulate import RunConfig, choose_time_step, peak_over_frequency
+from .model import derive
+from .simulate import RunConfig, choose_time_step
+from .sweep import Settling, _design_costs, coupler_time_constant, peak_chunk
 
 #: Search box of every factor (multiplication factors on the prototype): wide, and inside every
 #: physical limit of :func:`jaxworm.factors.feasible` for any combination (the stator range keeps
@@ -64,6 +76,10 @@ DEFAULT_FREQUENCY_BOUNDS_HZ = (50.0, 300.0)
 #: Screw speed (m/s) the stall constraint asks for at its load (jaxworm.performance's stall threshold).
 STALL_SPEED_M_PER_S = 1e-5
 _SPEED_SCALE = 1e-3  # m/s: scales the stall constraint to O(1)
+#: Rotor-coupler time constants the settling time must cover (jaxworm.sweep.Settling.flag_taus).
+SETTLE_TAUS = 3.0
+#: Settling of the plain verification: 6 time constants of each design, 0.4..1.2 s.
+VERIFY_SETTLING = Settling(taus=6.0, max_s=1.2, flag_taus=SETTLE_TAUS)
 #: Frequencies of the coarse scan that picks the starting frequency.
 START_GRID_POINTS = 8
 
@@ -90,6 +106,7 @@ class Problem:
     max_mass_kg: float | None = None
     direction: str = "push"
     config: RunConfig = grd.DEFAULT_CONFIG
+    settle_taus: float = SETTLE_TAUS  # 0: no settling constraint (short test runs)
 
     @staticmethod
     def make(bounds: Mapping[str, tuple[float, float]] | None = None, **kw) -> Problem:
@@ -127,6 +144,10 @@ class Problem:
             raise ValueError("the mass budget must be > 0 kg")
         if self.min_stall_load_N is not None and not self.min_stall_load_N > 0:
             raise ValueError("the stall-load constraint must be > 0 N")
+        if not self.settle_taus >= 0:
+            raise ValueError("settle_taus must be >= 0")
+        if self.settle_taus > 0 and not self.config.settle_s > 0:
+            raise ValueError("the settling constraint needs a settling time > 0 (or settle_taus = 0)")
         direction_weight(self.direction)
 
 
@@ -164,21 +185,26 @@ class _Vars:
 
 @functools.lru_cache(maxsize=8)
 def _margins_fn(names: tuple[str, ...]):
-    """A jitted (margins, Jacobian) of the physical limits in the factors ``names``, each margin over its
-    prototype value so that all are O(1)."""
+    """A jitted (margins, Jacobian) in the factors ``names``: every physical limit over its prototype
+    value, so that all are O(1), and last the settling margin 1 - K tau / T_settle."""
     from .prototype import PROTOTYPE
 
     ref = jnp.array([max(abs(float(v)), 1e-12) for v in fct.constraint_margins(PROTOTYPE).values()])
 
-    def g(base, x):
-        m = fct.constraint_margins(fct.apply_factors(base, dict(zip(names, x))))
-        return jnp.stack([jnp.asarray(v, float) for v in m.values()]) / ref
+    def g(base, x, push, taus_per_s):
+        d = fct.apply_factors(base, dict(zip(names, x)))
+        m = fct.constraint_margins(d)
+        phys = jnp.stack([jnp.asarray(v, float) for v in m.values()]) / ref
+        settle = 1.0 - taus_per_s * coupler_time_constant(derive(d, push))
+        return jnp.concatenate([phys, settle[None]])
 
-    return jax.jit(lambda base, x: (g(base, x), jax.jacfwd(g, argnums=1)(base, x)))
+    return jax.jit(lambda base, x, push, k: (g(base, x, push, k), jax.jacfwd(g, argnums=1)(base, x, push, k)))
 
 
-def _margins(base: Design, names, x):
-    val, jac = _margins_fn(tuple(names))(base, jnp.asarray(x, float))
+def _margins(base: Design, problem: Problem, x):
+    """Margins (> 0 where a limit holds) and their Jacobian at factors ``x`` (see :func:`_margins_fn`)."""
+    k = problem.settle_taus / problem.config.settle_s if problem.settle_taus > 0 else 0.0
+    val, jac = _margins_fn(problem.names)(base, jnp.asarray(x, float), direction_weight(problem.direction), k)
     return np.asarray(val), np.asarray(jac)
 
 
@@ -289,7 +315,7 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
             grad_x += t * dmass[:-1] / p.max_mass_kg
             cons["g_mass"] = g
             gi += 1
-        marg, jac = _margins(base_m, names, x)
+        marg, jac = _margins(base_m, p, x)
         if lam_phys is None:
             lam_phys = np.zeros(marg.size)
         pen, t = _al_term(-marg, lam_phys, mu)
@@ -297,10 +323,11 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
         grad_x += -(t @ jac)
         grad_z = np.concatenate([grad_x * dx_dz, grad_f * df_dz])
         user_g = [cons[k] for k in ("g_stall", "g_mass") if k in cons]
-        feasible = ok and all(g <= tol for g in user_g) and bool(np.all(marg > 0))
+        status = observables.STATUS_NAMES[int(r["status"][0])]
+        feasible = status == "ok" and np.isfinite(pd) and all(g <= tol for g in user_g) and bool(np.all(marg > 0))
         row = {"iteration": it, **{n: float(v) for n, v in zip(names, x)}, "frequency_Hz": float(f[0]),
                "power_density_W_per_kg": pd, "mass_kg": mass, "objective": float(obj),
-               "status": observables.STATUS_NAMES[int(r["status"][0])], "feasible": feasible,
+               "time_constant_margin": float(marg[-1]), "status": status, "feasible": feasible,
                "grad_norm": float(np.linalg.norm(grad_z)), "seconds": time.perf_counter() - t0, **cons}
         if p.min_stall_load_N is not None:
             row["stall_frequency_Hz"] = float(f[1])
@@ -329,7 +356,7 @@ def _problem_dict(p: Problem) -> dict:
     return {"load_N": p.load_N, "material": p.material or fct.DEFAULT_MATERIAL,
             "bounds": {n: [lo, hi] for n, lo, hi in p.bounds}, "frequency_bounds_Hz": list(p.frequency_bounds_Hz),
             "min_stall_load_N": p.min_stall_load_N, "max_mass_kg": p.max_mass_kg, "direction": p.direction,
-            "config": dataclasses.asdict(p.config)}
+            "settle_taus": p.settle_taus, "config": dataclasses.asdict(p.config)}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -340,8 +367,9 @@ def verify(points: list[dict], problem: Problem, *, base: Design | None = None, 
     """Plain (undifferentiated) peak power density over frequency of designs given as factor dicts.
 
     Each point is ``{"factors": {...}, "material": name or None}``; adds ``peak_frequency_Hz``,
-    ``power_density_W_per_kg``, ``speed_mm_s``, ``mass_kg``, ``status`` and, with a stall constraint,
-    the peak speed at the stall load.
+    ``power_density_W_per_kg``, ``speed_mm_s``, ``mass_kg``, ``status``, ``settle_s`` and, with a
+    stall constraint, the peak speed at the stall load. Every design runs at its own step and, with
+    the settling constraint on, for its own ``VERIFY_SETTLING`` time (:func:`jaxworm.sweep.peak_chunk`).
     """
     from .prototype import PROTOTYPE
     from .simulate import DEFAULT_FREQUENCIES_HZ
@@ -356,15 +384,22 @@ def verify(points: list[dict], problem: Problem, *, base: Design | None = None, 
             designs.append(d)
             load.append(ld)
     batch = jax.tree_util.tree_map(lambda *xs: jnp.asarray(np.array(xs, float)), *designs)
-    res = peak_over_frequency(batch, direction_weight(problem.direction), np.array(load), grid, problem.config)
+    w = np.full(len(load), direction_weight(problem.direction))
+    settling = VERIFY_SETTLING if problem.settle_taus > 0 else None
+    res = peak_chunk(batch, w, np.array(load), grid, problem.config, refine_points=4, settling=settling)
+    _, tau = _design_costs(batch, jnp.asarray(w))
     out = []
     for i, pt in enumerate(points):
         j = i * len(loads)
         row = dict(pt)
+        speed, mass = float(res["speed_m_per_s"][j]), float(res["mass_kg"][j])
+        settle = problem.config.settle_s if settling is None else float(
+            np.clip(settling.taus * tau[j], problem.config.settle_s, max(settling.max_s, problem.config.settle_s)))
         row.update({"peak_frequency_Hz": float(res["best_frequency_Hz"][j]),
-                    "power_density_W_per_kg": float(res["power_density_W_per_kg"][j]),
-                    "speed_mm_s": 1e3 * float(res["speed_m_per_s"][j]), "mass_kg": float(res["mass_kg"][j]),
-                    "status": observables.STATUS_NAMES[int(res["status"][j])]})
+                    "power_density_W_per_kg": problem.load_N * speed / mass,
+                    "speed_mm_s": 1e3 * speed, "mass_kg": mass,
+                    "status": observables.STATUS_NAMES[int(res["status"][j])],
+                    "time_constant_s": float(tau[j]), "settle_s": settle})
         if len(loads) > 1:
             row["stall_load_speed_mm_s"] = 1e3 * float(res["speed_m_per_s"][j + 1])
             row["stall_constraint_met"] = bool(res["speed_m_per_s"][j + 1] >= STALL_SPEED_M_PER_S)
@@ -385,7 +420,8 @@ def budget_sweep(problem: Problem, runs: int, *, seed: int = 0, base: Design | N
 
     Each sample is one plain run at (x, f) at the problem's load (and, with the stall constraint, a
     second run at (x, f_s) at the stall load, which counts in the budget), with the optimiser's run
-    length and step. Returns the best sample satisfying the constraints and the number of samples.
+    length and step. Only samples with an ``ok`` status, inside every physical limit and (with
+    ``settle_taus``) settled count, as for the optimiser. Returns the best of them and the counts.
     """
     from .prototype import PROTOTYPE
 
@@ -410,7 +446,7 @@ def budget_sweep(problem: Problem, runs: int, *, seed: int = 0, base: Design | N
     theta = np.concatenate([x, f[:, :1]], 1)
     res = grd.plain_values(grd._base_batch(base_m, n), theta, w, p.load_N, to_design=fmap, dt_s=dt, n_steps=n_steps,
                            config=p.config)
-    score = np.where(grd._usable(res["status"]) & np.isfinite(res["power_density_W_per_kg"]),
+    score = np.where((res["status"] == observables.STATUS["ok"]) & np.isfinite(res["power_density_W_per_kg"]),
                      res["power_density_W_per_kg"], -np.inf)
     if stall:
         th2 = np.concatenate([x, f[:, 1:2]], 1)
@@ -419,7 +455,11 @@ def budget_sweep(problem: Problem, runs: int, *, seed: int = 0, base: Design | N
         score = np.where(r2["speed_m_per_s"] >= STALL_SPEED_M_PER_S, score, -np.inf)
     if p.max_mass_kg is not None:
         score = np.where(res["mass_kg"] <= p.max_mass_kg, score, -np.inf)
-    feas = np.asarray(fct.feasible(jax.vmap(fmap)(grd._base_batch(base_m, n), jnp.asarray(x))))
+    sampled = jax.vmap(fmap)(grd._base_batch(base_m, n), jnp.asarray(x))
+    feas = np.asarray(fct.feasible(sampled))
+    if p.settle_taus > 0:  # the optimiser's settling constraint
+        _, tau = _design_costs(sampled, jnp.full(n, w))
+        feas = feas & (p.settle_taus * np.asarray(tau) <= p.config.settle_s)
     score = np.where(feas, score, -np.inf)
     i = int(np.argmax(score))
     best = None
@@ -432,16 +472,22 @@ def budget_sweep(problem: Problem, runs: int, *, seed: int = 0, base: Design | N
 
 
 def optimize_all(problem: Problem, materials=None, *, sweep_factors=(1,), seed: int = 0,
-                 log: Callable[[dict], None] | None = None, **kw) -> dict:
+                 log: Callable[[dict], None] | None = None, done: Mapping[str, dict] | None = None,
+                 on_material: Callable[[str, dict], None] | None = None, **kw) -> dict:
     """Optimise for every tube material, sweep the same budget, and verify all by plain simulation.
 
     ``materials`` defaults to the problem's material if set, else every known one. ``sweep_factors``
-    gives the sweep budgets as multiples of the optimiser's runs. Returns a dict ready for JSON.
+    gives the sweep budgets as multiples of the optimiser's runs. ``done`` holds materials already
+    optimised and swept (an interrupted run's ``on_material`` output), which are not run again;
+    ``on_material(name, result)`` is called as each material finishes. Returns a dict ready for JSON.
     """
     mats = list(materials) if materials is not None else (
         [problem.material] if problem.material is not None else list(fct.MATERIAL_NAMES))
     per_material = {}
     for mat in mats:
+        if done and mat in done:
+            per_material[mat] = done[mat]
+            continue
         pm = dataclasses.replace(problem, material=mat)
         t = time.perf_counter()
         res = optimize(pm, log=(lambda row, mat=mat: log({"material": mat, **row})) if log else None,
@@ -455,6 +501,8 @@ def optimize_all(problem: Problem, materials=None, *, sweep_factors=(1,), seed: 
             sw["seconds"] = time.perf_counter() - t
             res["sweeps"].append(sw)
         per_material[mat] = res
+        if on_material is not None:
+            on_material(mat, res)
     # plain verification: the prototype, every material's optimum and every sweep's best
     pts = [{"label": "prototype", "factors": {}, "material": None}]
     for mat, res in per_material.items():
@@ -469,6 +517,8 @@ def optimize_all(problem: Problem, materials=None, *, sweep_factors=(1,), seed: 
                             "sweep_power_density_W_per_kg": sw["best"]["power_density_W_per_kg"]})
     verified = verify(pts, problem)
     opt_rows = [v for v in verified if v["label"].startswith("optimum")]
+    # a verified optimum must also be steady there; the others are reported but not chosen
+    opt_rows = [v for v in opt_rows if v["status"] == "ok"] or opt_rows
     best_opt = max(opt_rows, key=lambda v: v["power_density_W_per_kg"]) if opt_rows else None
     return {"problem": _problem_dict(problem), "materials": per_material, "verified": verified,
             "optimum": best_opt, "reading": reading(best_opt) if best_opt else None}

@@ -62,7 +62,7 @@ def test_short_optimisation_improves_and_is_verified(tmp_path):
     rc = main(["optimize", "--load", "500", "--material", "2A12", "--factors", "stack_diameter,stator_diameter",
                "--bounds", "stack_diameter=0.9:1.3", "--bounds", "stator_diameter=0.8:1.5",
                "--constraint", "mass<=0.9", "--iterations", "4", "--lr", "0.3", "--screen", "8",
-               "--settle", "0.03", "--measure-periods", "2", "--out", str(out)])
+               "--settle", "0.03", "--measure-periods", "2", "--settle-taus", "0", "--out", str(out)])
     assert rc == 0
     res = json.loads(out.read_text())
     path = res["materials"]["2A12"]["path"]
@@ -79,6 +79,30 @@ def test_short_optimisation_improves_and_is_verified(tmp_path):
     o = res["optimum"]
     assert o["mass_kg"] <= 0.9 + 1e-9 and np.isfinite(o["power_density_W_per_kg"])
     assert any(line.startswith("tube_material: 2A12") for line in res["reading"])
+
+
+def test_settling_margin_and_its_jacobian():
+    # the last margin is 1 - K tau / T_settle, tau the rotor-coupler lag: 0.084 s for the prototype
+    from jaxworm.prototype import PROTOTYPE
+
+    p = opt.Problem.make({"coupler_wire_diameter": (0.6, 1.8), "stator_diameter": (0.8, 1.5)},
+                         config=RunConfig(settle_s=0.4))
+    val, jac = opt._margins(PROTOTYPE, p, np.array([1.0, 1.0]))
+    assert 1.0 - val[-1] == pytest.approx(3.0 * 0.084 / 0.4, rel=0.05)
+    # a thinner wire (softer coupler) and a larger stator (steeper motor curve) settle more slowly
+    assert jac[-1, 0] > 0 and jac[-1, 1] < 0
+    h = 1e-5
+    for j in range(2):
+        e = np.eye(2)[j] * h
+        fd = (opt._margins(PROTOTYPE, p, 1.0 + e)[0] - opt._margins(PROTOTYPE, p, 1.0 - e)[0]) / (2 * h)
+        np.testing.assert_allclose(jac[:, j], fd, rtol=1e-5, atol=1e-8)
+    # a thin wire with a big stator cannot settle in 0.4 s; the same design with the rule off is fine
+    assert opt._margins(PROTOTYPE, p, np.array([0.6, 1.4]))[0][-1] < 0
+    off = opt.Problem.make({"coupler_wire_diameter": (0.6, 1.8), "stator_diameter": (0.8, 1.5)},
+                           config=RunConfig(settle_s=0.4), settle_taus=0.0)
+    assert opt._margins(PROTOTYPE, off, np.array([0.6, 1.4]))[0][-1] == 1.0
+    with pytest.raises(ValueError, match="settling"):
+        opt.Problem.make(BOUNDS, config=RunConfig(settle_s=0.0))
 
 
 def test_cli_rejects_bad_constraints(tmp_path):

@@ -93,6 +93,9 @@ def register(sub) -> None:
     p.add_argument("--sweep-budgets", default="1", metavar="LIST",
                    help="sweep budgets as multiples of the optimiser's simulated runs (default 1)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--settle-taus", type=nonnegative_float, default=3.0, metavar="K",
+                   help="only designs whose rotor-coupler time constant fits K times into the settling time "
+                   "count (their runs are steady; default 3; 0 turns the constraint off)")
     add_direction(p)
     p.add_argument("--out", type=output_path, required=True, metavar="F.json")
     p.add_argument("--plot", type=output_path, default=None, metavar="F.png",
@@ -241,8 +244,31 @@ def _optimize(args) -> int:
         budgets = [float(b) for b in args.sweep_budgets.split(",")]
     except ValueError:
         raise UsageError("--sweep-budgets is a comma-separated list of numbers") from None
-    problem = opt.Problem.make(bounds, load_N=args.load, material=args.material, direction=args.direction,
-                               config=run_config(args), **_parse_constraints(args.constraint))
+    try:
+        problem = opt.Problem.make(bounds, load_N=args.load, material=args.material, direction=args.direction,
+                                   config=run_config(args), settle_taus=args.settle_taus,
+                                   **_parse_constraints(args.constraint))
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    # each finished material is kept beside --out; a rerun of the same command picks them up
+    partial = args.out.with_name(args.out.name + ".partial")
+    settings = {"problem": opt._problem_dict(problem), "iterations": args.iterations, "lr": args.lr,
+                "screen": args.screen, "seed": args.seed, "sweep_budgets": budgets}
+    done = {}
+    if partial.exists():
+        try:
+            saved = json.loads(partial.read_text())
+        except ValueError:
+            saved = {}
+        if saved.get("settings") == json.loads(json.dumps(settings, default=_json_default)):
+            done = saved.get("materials", {})
+            print(f"resuming: {', '.join(done) or 'nothing'} already done ({partial})", flush=True)
+
+    def keep(mat, res):
+        done[mat] = res
+        tmp = partial.with_name(partial.name + ".tmp")
+        tmp.write_text(json.dumps({"settings": settings, "materials": done}, default=_json_default))
+        tmp.replace(partial)
 
     def log(row):
         xs = " ".join(f"{n[:6]}={row[n]:.3f}" for n in problem.names)
@@ -252,16 +278,18 @@ def _optimize(args) -> int:
 
     t = time.perf_counter()
     res = opt.optimize_all(problem, iterations=args.iterations, learning_rate=args.lr, sweep_factors=budgets,
-                           seed=args.seed, screen=args.screen, log=log)
+                           seed=args.seed, screen=args.screen, log=log, done=dict(done), on_material=keep)
     res["seconds"] = time.perf_counter() - t
     args.out.write_text(json.dumps(res, indent=1, default=_json_default))
+    partial.unlink(missing_ok=True)
     plot = args.plot or args.out.with_suffix(".png")
     _plot_path(res, plot)
     print(f"\nplain peak-over-frequency verification at {args.load:g} N ({res['seconds']:.0f} s in all):")
-    print(f"{'design':28s} {'PD W/kg':>8s} {'f* Hz':>6s} {'mass kg':>8s} {'status':>10s}")
+    print(f"{'design':28s} {'PD W/kg':>8s} {'f* Hz':>6s} {'mass kg':>8s} {'tau s':>6s} {'settle s':>8s} "
+          f"{'status':>10s}")
     for v in res["verified"]:
         print(f"{v['label']:28s} {v['power_density_W_per_kg']:8.4f} {v['peak_frequency_Hz']:6.0f} {v['mass_kg']:8.3f} "
-              f"{v['status']:>10s}" + (f"  stall-load speed {v['stall_load_speed_mm_s']:.3f} mm/s"
+              f"{v['time_constant_s']:6.3f} {v['settle_s']:8.2f} {v['status']:>10s}" + (f"  stall-load speed {v['stall_load_speed_mm_s']:.3f} mm/s"
                                        if "stall_load_speed_mm_s" in v else ""))
     if res["reading"]:
         print("\nwhat the optimum says:")
