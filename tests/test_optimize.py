@@ -122,3 +122,41 @@ def test_stall_load_bracketing():
     assert stall_load([500, 700], [1e-3, 1e-3]) == (700.0, "beyond")  # still moves: a lower bound
     load, where = stall_load([500, 700, 900], [1e-3, 2e-6, -1e-3])  # slips back past the stall
     assert where == "inside" and 500 < load <= 700
+
+
+def test_an_interrupted_optimize_resumes_from_its_finished_materials(tmp_path, monkeypatch):
+    # the simulation is replaced by stand-ins: what is tested is the bookkeeping of the command
+    from jaxworm.cli import main
+
+    calls, die = [], {"in": "TC4"}
+
+    def fake_optimize(problem, **kw):
+        calls.append(problem.material)
+        if problem.material == die["in"]:
+            raise KeyboardInterrupt  # the run dies in this material
+        row = {"iteration": 0, "stack_diameter": 1.1, "stator_diameter": 0.9, "frequency_Hz": 120.0,
+               "power_density_W_per_kg": 2.0}
+        return {"path": [row], "best": row, "runs": 3}
+
+    def fake_verify(points, problem, **kw):
+        return [{**pt, "peak_frequency_Hz": 120.0, "power_density_W_per_kg": 2.0, "speed_mm_s": 1.0,
+                 "mass_kg": 0.5, "status": "ok", "time_constant_s": 0.05, "settle_s": 0.4} for pt in points]
+
+    monkeypatch.setattr(opt, "optimize", fake_optimize)
+    monkeypatch.setattr(opt, "budget_sweep", lambda *a, **k: {"samples": 3, "runs": 3, "best": None})
+    monkeypatch.setattr(opt, "verify", fake_verify)
+    monkeypatch.setattr(opt.fct, "MATERIAL_NAMES", ("2A12", "TC4"))
+    out = tmp_path / "o.json"
+    partial = tmp_path / "o.json.partial"
+    args = ["optimize", "--factors", "stack_diameter,stator_diameter", "--out", str(out)]
+    assert main(args) == 130  # interrupted in TC4
+    assert set(json.loads(partial.read_text())["materials"]) == {"2A12"} and not out.exists()
+    # other settings do not take up the finished material of another problem
+    assert main(args + ["--seed", "3"]) == 130
+    assert calls == ["2A12", "TC4", "2A12", "TC4"]
+    # the same command again: 2A12 is not run again
+    assert main(args) == 130 and calls[-2:] == ["2A12", "TC4"]  # the seed-3 run replaced the partial file
+    assert main(args) == 130 and calls[-1] == "TC4"
+    die["in"] = None
+    assert main(args) == 0 and calls[-1] == "TC4" and calls.count("2A12") == 3
+    assert set(json.loads(out.read_text())["materials"]) == {"2A12", "TC4"} and not partial.exists()
