@@ -12,7 +12,10 @@ The problem, for one tube material (a category: :func:`optimize_all` enumerates 
 * Bounds by reparametrisation: x = lo + (hi - lo) sigmoid(z), f = exp(log f_lo + log(f_hi/f_lo)
   sigmoid(z_f)); Adam (optax) works on the unbounded z.
 * The peak over frequency is handled by making f a variable: max over (x, f) of PD is the max over x
-  of the peak PD, and at the optimum dPD/df = 0, the envelope condition. The stall constraint asks
+  of the peak PD, and at the optimum dPD/df = 0, the envelope condition. Speed against frequency can
+  have more than one hill, so every ``outer_every`` iterations a coarse scan of ``START_GRID_POINTS``
+  frequencies at the current design moves f to a grid point that is ``RESCAN_GAIN`` faster (runs
+  counted in the budget). The stall constraint asks
   that *some* frequency f_s moves the screw at F_s, i.e. that the peak speed there is >= v_stall.
 * Constraints by an augmented Lagrangian: the penalty (max(0, lambda + mu g)^2 - lambda^2) / (2 mu)
   for every g <= 0 (each scaled to O(1)); the multipliers are updated every ``outer_every``
@@ -80,8 +83,10 @@ _SPEED_SCALE = 1e-3  # m/s: scales the stall constraint to O(1)
 SETTLE_TAUS = 3.0
 #: Settling of the plain verification: 6 time constants of each design, 0.4..1.2 s.
 VERIFY_SETTLING = Settling(taus=6.0, max_s=1.2, flag_taus=SETTLE_TAUS)
-#: Frequencies of the coarse scan that picks the starting frequency.
+#: Frequencies of the coarse scan that picks the starting frequency (and the rescans).
 START_GRID_POINTS = 8
+#: A rescan moves the frequency to a grid point whose speed beats the current one by this fraction.
+RESCAN_GAIN = 0.02
 
 #: What the paper (section 6) concludes for each factor, for the comparison in the report.
 PAPER_DIRECTIONS = {
@@ -215,7 +220,7 @@ def _al_term(g, lam, mu):
 
 
 def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0.15, mu: float = 10.0,
-             outer_every: int = 8, tol: float = 1e-3, x0: Mapping[str, float] | None = None, f0: float | None = None,
+             outer_every: int = 8, rescan: bool = True, tol: float = 1e-3, x0: Mapping[str, float] | None = None, f0: float | None = None,
              base: Design | None = None, rel_step: float = grd.DEFAULT_REL_STEP, screen: int = 0, seed: int = 0,
              log: Callable[[dict], None] | None = None) -> dict:
     """Run the optimisation (see the module docstring) and return the path and the best iterate.
@@ -253,17 +258,23 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
     designs = jax.vmap(fmap)(grd._base_batch(base_m, 3), jnp.asarray(corners))
     dt = choose_time_step(designs, np.full(3, w), p.config)
     n_steps = p.config.n_steps(p.frequency_bounds_Hz[0], dt)
-    if f0 is None:
-        # start at the best of a coarse geometric frequency grid (its runs count in the budget)
-        grid = np.geomspace(*p.frequency_bounds_Hz, START_GRID_POINTS)
-        loads0 = [p.load_N] + ([p.min_stall_load_N] if p.min_stall_load_N is not None else [])
-        th = np.array([np.r_[x_init, fq] for _ in loads0 for fq in grid])
-        ld = np.repeat(loads0, grid.size)
+    loads = [p.load_N] + ([p.min_stall_load_N] if p.min_stall_load_N is not None else [])
+    grid = np.geomspace(*p.frequency_bounds_Hz, START_GRID_POINTS)
+
+    def scan(x, freqs):
+        """Speeds (loads x frequencies; ``freqs`` one row per load) of design x: plain runs, counted."""
+        nonlocal runs
+        freqs = np.broadcast_to(np.asarray(freqs, float), (len(loads), np.shape(freqs)[-1]))
+        th = np.array([np.r_[x, fq] for row in freqs for fq in row])
+        ld = np.repeat(loads, freqs.shape[1])
         r0 = grd.plain_values(grd._base_batch(base_m, th.shape[0]), th, w, ld, to_design=fmap, dt_s=dt,
                               n_steps=n_steps, config=p.config)
         runs += th.shape[0]
-        sp = np.where(grd._usable(r0["status"]), r0["speed_m_per_s"], -np.inf).reshape(len(loads0), grid.size)
-        f_start = grid[np.argmax(sp, axis=1)]
+        return np.where(grd._usable(r0["status"]), r0["speed_m_per_s"], -np.inf).reshape(freqs.shape)
+
+    if f0 is None:
+        # start at the best of a coarse geometric frequency grid
+        f_start = grid[np.argmax(scan(x_init, grid), axis=1)]
     else:
         f_start = np.broadcast_to(np.asarray(f0, float), (var.nf,))
     z = var.z0(x_init, f_start)
@@ -274,11 +285,10 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
     lam_user = np.zeros(n_g - 1)
     lam_phys = None
     pd_scale = None
-    path, best = [], None
+    path, best, jumps = [], None, []
     for it in range(iterations):
         x, dx_dz = var.x(z)
         f, df_dz = var.f(z)
-        loads = [p.load_N] + ([p.min_stall_load_N] if p.min_stall_load_N is not None else [])
         theta = np.stack([np.r_[x, f[i]] for i in range(len(loads))])
         t0 = time.perf_counter()
         r = grd.sensitivities(grd._base_batch(base_m, len(loads)), theta, w, np.array(loads), to_design=fmap,
@@ -343,12 +353,25 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
                     [best["stall_frequency_Hz"]] if "stall_frequency_Hz" in best else []))
             grad_z = np.zeros_like(grad_z)
         upd, state = opt.update(jnp.asarray(grad_z), state, jnp.asarray(z))
-        z = np.asarray(optax.apply_updates(jnp.asarray(z), upd))
+        z = np.array(optax.apply_updates(jnp.asarray(z), upd))
         if (it + 1) % outer_every == 0:
             gs = np.array(user_g) if user_g else np.zeros(0)
             lam_user = np.maximum(0.0, lam_user + mu * gs)
             lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
+            if rescan and it + 1 < iterations:
+                # speed against frequency can have more than one hill, and the gradient climbs the
+                # nearest: rescan the coarse grid at the new design and jump to a clearly better one
+                x_new, _ = var.x(z)
+                f_now, _ = var.f(z)
+                sp = scan(x_new, np.concatenate([np.tile(grid, (var.nf, 1)), f_now[:, None]], axis=1))
+                for i in range(var.nf):
+                    j, now = int(np.argmax(sp[i, :-1])), sp[i, -1]
+                    if sp[i, j] > (1.0 + RESCAN_GAIN) * max(now, 0.0) and np.isfinite(sp[i, j]):
+                        z[var.k + i] = var.z0(x_new, grid[j])[var.k]
+                        jumps.append({"after_iteration": it, "load_N": loads[i], "from_Hz": float(f_now[i]),
+                                      "to_Hz": float(grid[j]), "speed_gain": float(sp[i, j] / max(now, 1e-12))})
     return {"problem": _problem_dict(p), "path": path, "best": best, "runs": runs, "dt_s": dt, "n_steps": n_steps,
+            "frequency_jumps": jumps,
             "iterations": iterations, "learning_rate": learning_rate, "rel_step": rel_step, "start": start}
 
 

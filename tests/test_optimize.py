@@ -160,3 +160,42 @@ def test_an_interrupted_optimize_resumes_from_its_finished_materials(tmp_path, m
     die["in"] = None
     assert main(args) == 0 and calls[-1] == "TC4" and calls.count("2A12") == 3
     assert set(json.loads(out.read_text())["materials"]) == {"2A12", "TC4"} and not partial.exists()
+
+
+def _two_hills(f):
+    # speed (m/s) against frequency: a low hill at 100 Hz and a higher one at 220 Hz
+    lf = np.log(np.asarray(f, float))
+    return 1e-3 * (np.exp(-((lf - np.log(100.0)) / 0.15) ** 2) + 2.0 * np.exp(-((lf - np.log(220.0)) / 0.15) ** 2))
+
+
+@pytest.mark.parametrize("rescan", [False, True])
+def test_frequency_rescan_leaves_a_lower_hill(monkeypatch, rescan):
+    # Adam started on the lower hill of a two-hill speed curve climbs that hill; the coarse rescans
+    # every outer_every iterations move it to the higher one. The runs are replaced by the curve
+    # (the design factor does not matter to it): what is tested is the optimiser's logic.
+    from jaxworm import gradients as grd
+
+    def sensitivities(base, theta, push, load_N, *, config, dt_s, min_frequency_Hz, **kw):
+        f = theta[:, -1]
+        v = _two_hills(f)
+        dv = np.zeros_like(theta)
+        dv[:, -1] = (_two_hills(f * (1 + 1e-5)) - _two_hills(f * (1 - 1e-5))) / (2e-5 * f)
+        load = np.asarray(load_N, float)
+        return {"power_density_W_per_kg": load * v, "d_power_density": load[:, None] * dv, "speed_m_per_s": v,
+                "d_speed": dv, "mass_kg": np.ones(f.size), "d_mass": np.zeros_like(theta),
+                "status": np.zeros(f.size, int), "runs": 3 * f.size, "n_steps": config.n_steps(min_frequency_Hz, dt_s)}
+
+    def plain_values(base, theta, push, load_N, **kw):
+        return {"speed_m_per_s": _two_hills(theta[:, -1]), "status": np.zeros(theta.shape[0], int)}
+
+    monkeypatch.setattr(grd, "sensitivities", sensitivities)
+    monkeypatch.setattr(grd, "plain_values", plain_values)
+    p = opt.Problem.make({"stack_diameter": (0.9, 1.3)}, config=RunConfig(settle_s=0.4), settle_taus=0.0)
+    res = opt.optimize(p, iterations=24, learning_rate=0.1, f0=100.0, rescan=rescan)
+    f_end = res["path"][-1]["frequency_Hz"]
+    if rescan:
+        assert res["frequency_jumps"][0]["to_Hz"] > 200.0
+        assert f_end == pytest.approx(220.0, rel=0.03)
+        assert res["best"]["power_density_W_per_kg"] == pytest.approx(1.0, rel=0.01)  # 500 N x 2 mm/s / 1 kg
+    else:
+        assert not res["frequency_jumps"] and f_end == pytest.approx(100.0, rel=0.03)

@@ -284,6 +284,10 @@ def _optimize(args) -> int:
     partial.unlink(missing_ok=True)
     plot = args.plot or args.out.with_suffix(".png")
     _plot_path(res, plot)
+    for mat, r in res["materials"].items():
+        jumps = ", ".join(f"{j['from_Hz']:.0f} -> {j['to_Hz']:.0f} Hz after iteration {j['after_iteration']}"
+                          for j in r.get("frequency_jumps", []))
+        print(f"{mat}: {r['runs']} simulated runs" + (f"; frequency rescans moved {jumps}" if jumps else ""))
     print(f"\nplain peak-over-frequency verification at {args.load:g} N ({res['seconds']:.0f} s in all):")
     print(f"{'design':28s} {'PD W/kg':>8s} {'f* Hz':>6s} {'mass kg':>8s} {'tau s':>6s} {'settle s':>8s} "
           f"{'status':>10s}")
