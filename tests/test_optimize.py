@@ -199,3 +199,28 @@ def test_frequency_rescan_leaves_a_lower_hill(monkeypatch, rescan):
         assert res["best"]["power_density_W_per_kg"] == pytest.approx(1.0, rel=0.01)  # 500 N x 2 mm/s / 1 kg
     else:
         assert not res["frequency_jumps"] and f_end == pytest.approx(100.0, rel=0.03)
+
+
+def test_pareto_front_is_the_non_dominated_settled_designs(tmp_path):
+    import csv
+
+    from jaxworm.cli import main
+
+    out = tmp_path / "p.csv"
+    rc = main(["pareto", "--load", "500", "--samples", "3", "--materials", "2A12", "--stall-loads", "700,1000,1500,2500",
+               "--out", str(out)])
+    assert rc == 0
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 3 and {"stall_load_N", "power_density_W_per_kg", "pareto", "stall_bracket"} <= set(rows[0])
+    good = [r for r in rows if r["stall_bracket"] == "inside" and r["status"] == "ok"]
+    front = [r for r in rows if r["pareto"] == "True"]
+    assert good and all(r in good for r in front)
+
+    def dominates(a, b):
+        pa, sa, pb, sb = (float(a["power_density_W_per_kg"]), float(a["stall_load_N"]),
+                          float(b["power_density_W_per_kg"]), float(b["stall_load_N"]))
+        return pa >= pb and sa >= sb and (pa > pb or sa > sb)
+
+    for r in good:
+        assert (r in front) != any(dominates(o, r) for o in good)
+    assert (tmp_path / "p.png").stat().st_size > 1000

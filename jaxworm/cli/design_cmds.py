@@ -449,8 +449,9 @@ def _pareto(args) -> int:
                      "stall_bracket": where, "status": sweep.STATUS_NAMES[int(res.status[k])]})
     pdv = np.array([r["power_density_W_per_kg"] for r in rows])
     stv = np.array([r["stall_load_N"] for r in rows])
-    # a stall load beyond the grid is only a lower bound: such designs stay out of the front
-    good = np.isfinite(pdv) & np.array([r["stall_bracket"] == "inside" for r in rows])
+    # a stall load beyond the grid is only a lower bound, and an unsettled run's power density is a
+    # start-up transient: such designs stay out of the front
+    good = np.isfinite(pdv) & np.array([r["stall_bracket"] == "inside" and r["status"] == "ok" for r in rows])
     for i, r in enumerate(rows):
         dominated = np.any(good & (pdv >= pdv[i]) & (stv >= stv[i]) & ((pdv > pdv[i]) | (stv > stv[i])))
         r["pareto"] = bool(good[i] and not dominated)
