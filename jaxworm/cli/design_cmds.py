@@ -502,8 +502,14 @@ def _plot_pareto(rows, front, args, path):
     fig, ax = plt.subplots(figsize=(7, 5))
     for j, m in enumerate(sorted({r["material"] for r in rows})):
         sel = [r for r in rows if r["material"] == m]
-        ax.scatter([r["stall_load_N"] for r in sel], [r["power_density_W_per_kg"] for r in sel], s=12, alpha=0.5,
+        ok = [r for r in sel if r["status"] == "ok" and r["stall_bracket"] == "inside"]
+        off = [r for r in sel if r not in ok]
+        ax.scatter([r["stall_load_N"] for r in ok], [r["power_density_W_per_kg"] for r in ok], s=12, alpha=0.5,
                    color=f"C{j}", label=m)
+        if off:  # hollow: not settled, or a stall load outside the load grid (a bound, not a value)
+            ax.scatter([r["stall_load_N"] for r in off], [r["power_density_W_per_kg"] for r in off], s=14,
+                       facecolors="none", edgecolors=f"C{j}", alpha=0.6, lw=0.8,
+                       label=f"{m}: not settled or stall off the grid (not on the front)")
     ax.plot([r["stall_load_N"] for r in front], [r["power_density_W_per_kg"] for r in front], "k-o", ms=4,
             label="Pareto front")
     if args.optimum is not None and args.optimum.is_file():
