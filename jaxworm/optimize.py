@@ -33,8 +33,9 @@ The problem, for one tube material (a category: :func:`optimize_all` enumerates 
 
 Every iterate is logged (factors, frequency, objective, constraints, status). The result is the
 best iterate that satisfies the constraints (within ``tol``), and :func:`verify` re-evaluates it by a
-plain simulation -- the peak over frequency, without derivatives -- next to the prototype and next to the best point of a Latin-hypercube sweep given the same number of
-simulated runs (:func:`budget_sweep`). The verification runs every design at its own step and its
+plain simulation -- the peak over frequency, without derivatives -- next to the prototype and next
+to the best point of a Latin-hypercube sweep given the same number of simulated runs
+(:func:`budget_sweep`). The verification runs every design at its own step and its
 own settling time of ``VERIFY_SETTLING`` time constants (:func:`jaxworm.sweep.peak_chunk`), a longer
 run than the optimiser's and another code path.
 """
@@ -56,8 +57,7 @@ from . import factors as fct
 from . import gradients as grd
 from . import observables
 from .design import Design
-from .model import direction_weight
-from .model import derive
+from .model import derive, direction_weight
 from .simulate import RunConfig, choose_time_step
 from .sweep import Settling, _design_costs, coupler_time_constant, peak_chunk
 
@@ -220,7 +220,8 @@ def _al_term(g, lam, mu):
 
 
 def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0.15, mu: float = 10.0,
-             outer_every: int = 8, rescan: bool = True, tol: float = 1e-3, x0: Mapping[str, float] | None = None, f0: float | None = None,
+             outer_every: int = 8, rescan: bool = True, tol: float = 1e-3, x0: Mapping[str, float] | None = None,
+             f0: float | None = None,
              base: Design | None = None, rel_step: float = grd.DEFAULT_REL_STEP, screen: int = 0, seed: int = 0,
              log: Callable[[dict], None] | None = None) -> dict:
     """Run the optimisation (see the module docstring) and return the path and the best iterate.

@@ -207,8 +207,8 @@ def test_pareto_front_is_the_non_dominated_settled_designs(tmp_path):
     from jaxworm.cli import main
 
     out = tmp_path / "p.csv"
-    rc = main(["pareto", "--load", "500", "--samples", "3", "--materials", "2A12", "--stall-loads", "700,1000,1500,2500",
-               "--out", str(out)])
+    rc = main(["pareto", "--load", "500", "--samples", "3", "--materials", "2A12",
+               "--stall-loads", "700,1000,1500,2500", "--out", str(out)])
     assert rc == 0
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == 3 and {"stall_load_N", "power_density_W_per_kg", "pareto", "stall_bracket"} <= set(rows[0])

@@ -292,9 +292,9 @@ def _optimize(args) -> int:
     print(f"{'design':28s} {'PD W/kg':>8s} {'f* Hz':>6s} {'mass kg':>8s} {'tau s':>6s} {'settle s':>8s} "
           f"{'status':>10s}")
     for v in res["verified"]:
+        stall = f"  stall-load speed {v['stall_load_speed_mm_s']:.3f} mm/s" if "stall_load_speed_mm_s" in v else ""
         print(f"{v['label']:28s} {v['power_density_W_per_kg']:8.4f} {v['peak_frequency_Hz']:6.0f} {v['mass_kg']:8.3f} "
-              f"{v['time_constant_s']:6.3f} {v['settle_s']:8.2f} {v['status']:>10s}" + (f"  stall-load speed {v['stall_load_speed_mm_s']:.3f} mm/s"
-                                       if "stall_load_speed_mm_s" in v else ""))
+              f"{v['time_constant_s']:6.3f} {v['settle_s']:8.2f} {v['status']:>10s}{stall}")
     if res["reading"]:
         print("\nwhat the optimum says:")
         for line in res["reading"]:
