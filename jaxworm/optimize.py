@@ -58,8 +58,8 @@ from . import gradients as grd
 from . import observables
 from .design import Design
 from .model import derive, direction_weight
-from .simulate import RunConfig, choose_time_step
-from .sweep import Settling, _design_costs, coupler_time_constant, peak_chunk
+from .simulate import RunConfig, _usable, choose_time_step
+from .sweep import Settling, _design_costs, coupler_time_constant, peak_chunk, settle_time
 
 #: Search box of every factor (multiplication factors on the prototype): wide, and inside every
 #: physical limit of :func:`jaxworm.factors.feasible` for any combination (the stator range keeps
@@ -206,10 +206,15 @@ def _margins_fn(names: tuple[str, ...]):
     return jax.jit(lambda base, x, push, k: (g(base, x, push, k), jax.jacfwd(g, argnums=1)(base, x, push, k)))
 
 
+def _taus_per_s(problem: Problem) -> float:
+    """K / T_settle of the settling margin 1 - K tau / T_settle (0: no settling constraint)."""
+    return problem.settle_taus / problem.config.settle_s if problem.settle_taus > 0 else 0.0
+
+
 def _margins(base: Design, problem: Problem, x):
     """Margins (> 0 where a limit holds) and their Jacobian at factors ``x`` (see :func:`_margins_fn`)."""
-    k = problem.settle_taus / problem.config.settle_s if problem.settle_taus > 0 else 0.0
-    val, jac = _margins_fn(problem.names)(base, jnp.asarray(x, float), direction_weight(problem.direction), k)
+    val, jac = _margins_fn(problem.names)(base, jnp.asarray(x, float), direction_weight(problem.direction),
+                                          _taus_per_s(problem))
     return np.asarray(val), np.asarray(jac)
 
 
@@ -271,7 +276,7 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
         r0 = grd.plain_values(grd._base_batch(base_m, th.shape[0]), th, w, ld, to_design=fmap, dt_s=dt,
                               n_steps=n_steps, config=p.config)
         runs += th.shape[0]
-        return np.where(grd._usable(r0["status"]), r0["speed_m_per_s"], -np.inf).reshape(freqs.shape)
+        return _usable(r0["speed_m_per_s"], r0["status"]).reshape(freqs.shape)
 
     if f0 is None:
         # start at the best of a coarse geometric frequency grid
@@ -412,18 +417,17 @@ def verify(points: list[dict], problem: Problem, *, base: Design | None = None, 
     settling = VERIFY_SETTLING if problem.settle_taus > 0 else None
     res = peak_chunk(batch, w, np.array(load), grid, problem.config, refine_points=4, settling=settling)
     _, tau = _design_costs(batch, jnp.asarray(w))
+    settle_s = np.asarray(settle_time(tau, problem.config.settle_s, settling)[0])
     out = []
     for i, pt in enumerate(points):
         j = i * len(loads)
         row = dict(pt)
         speed, mass = float(res["speed_m_per_s"][j]), float(res["mass_kg"][j])
-        settle = problem.config.settle_s if settling is None else float(
-            np.clip(settling.taus * tau[j], problem.config.settle_s, max(settling.max_s, problem.config.settle_s)))
         row.update({"peak_frequency_Hz": float(res["best_frequency_Hz"][j]),
                     "power_density_W_per_kg": problem.load_N * speed / mass,
                     "speed_mm_s": 1e3 * speed, "mass_kg": mass,
                     "status": observables.STATUS_NAMES[int(res["status"][j])],
-                    "time_constant_s": float(tau[j]), "settle_s": settle})
+                    "time_constant_s": float(tau[j]), "settle_s": float(settle_s[j])})
         if len(loads) > 1:
             row["stall_load_speed_mm_s"] = 1e3 * float(res["speed_m_per_s"][j + 1])
             row["stall_constraint_met"] = bool(res["speed_m_per_s"][j + 1] >= STALL_SPEED_M_PER_S)
@@ -481,9 +485,9 @@ def budget_sweep(problem: Problem, runs: int, *, seed: int = 0, base: Design | N
         score = np.where(res["mass_kg"] <= p.max_mass_kg, score, -np.inf)
     sampled = jax.vmap(fmap)(grd._base_batch(base_m, n), jnp.asarray(x))
     feas = np.asarray(fct.feasible(sampled))
-    if p.settle_taus > 0:  # the optimiser's settling constraint
+    if p.settle_taus > 0:  # the optimiser's settling margin
         _, tau = _design_costs(sampled, jnp.full(n, w))
-        feas = feas & (p.settle_taus * np.asarray(tau) <= p.config.settle_s)
+        feas = feas & (1.0 - _taus_per_s(p) * np.asarray(tau) > 0.0)
     score = np.where(feas, score, -np.inf)
     i = int(np.argmax(score))
     best = None

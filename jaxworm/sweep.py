@@ -49,7 +49,7 @@ from . import factors as fct
 from . import integrator, observables
 from .design import Design
 from .model import derive, direction_weight
-from .simulate import RunConfig
+from .simulate import RunConfig, _usable
 
 #: Status names of a sweep row: the simulation's codes plus ``infeasible`` (never simulated).
 STATUS_NAMES = observables.STATUS_NAMES + ("infeasible",)
@@ -182,14 +182,20 @@ def coupler_time_constant(m):
     return slope / m.k_coupler
 
 
-def _settle_s(m, settle_min, settling):
-    """Settling time (s) of model ``m`` and whether it covers ``flag_taus`` time constants."""
+def settle_time(tau, settle_min, settling):
+    """Settling time (s) for rotor-coupler time constant(s) ``tau`` under the rule ``settling`` (a
+    :class:`Settling`, its three numbers, or None: ``settle_min`` for all), and whether it covers
+    ``flag_taus`` time constants."""
     if settling is None or isinstance(settling, Settling):
         settling = _settling_args(settling)
     taus, max_s, flag_taus = settling
-    tau = coupler_time_constant(m)
     settle = jnp.clip(taus * tau, settle_min, jnp.maximum(max_s, settle_min))
     return settle, settle >= flag_taus * tau
+
+
+def _settle_s(m, settle_min, settling):
+    """Settling time (s) of model ``m`` and whether it covers ``flag_taus`` time constants."""
+    return settle_time(coupler_time_constant(m), settle_min, settling)
 
 
 def _settling_args(settling):
@@ -315,11 +321,6 @@ def refine_frequencies(grid, best_index, refine_points: int) -> np.ndarray:
             right = f + (grid[i + 1] - f) * np.arange(1, right_n + 1) / (right_n + 1)
             out[row] = np.concatenate([left, right])
     return out
-
-
-def _usable(speed, status):
-    ok = (status == observables.STATUS["ok"]) | (status == observables.STATUS["not_steady"])
-    return np.where(ok & np.isfinite(speed), speed, -np.inf)
 
 
 def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,

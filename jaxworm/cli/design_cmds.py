@@ -449,9 +449,7 @@ def _pareto(args) -> int:
                      "stall_bracket": where, "status": sweep.STATUS_NAMES[int(res.status[k])]})
     pdv = np.array([r["power_density_W_per_kg"] for r in rows])
     stv = np.array([r["stall_load_N"] for r in rows])
-    # a stall load beyond the grid is only a lower bound, and an unsettled run's power density is a
-    # start-up transient: such designs stay out of the front
-    good = np.isfinite(pdv) & np.array([r["stall_bracket"] == "inside" and r["status"] == "ok" for r in rows])
+    good = np.isfinite(pdv) & np.array([_front_candidate(r) for r in rows])
     for i, r in enumerate(rows):
         dominated = np.any(good & (pdv >= pdv[i]) & (stv >= stv[i]) & ((pdv > pdv[i]) | (stv > stv[i])))
         r["pareto"] = bool(good[i] and not dominated)
@@ -469,6 +467,12 @@ def _pareto(args) -> int:
     _plot_pareto(rows, front, args, plot)
     print(f"wrote {args.out} and {plot}")
     return 0
+
+
+def _front_candidate(row) -> bool:
+    """Whether a pareto row may stand on the front: a stall load beyond the grid is only a bound, and
+    an unsettled run's power density is a start-up transient."""
+    return row["stall_bracket"] == "inside" and row["status"] == "ok"
 
 
 def stall_load(loads, speeds, threshold: float = 1e-5) -> tuple[float, str]:
@@ -502,7 +506,7 @@ def _plot_pareto(rows, front, args, path):
     fig, ax = plt.subplots(figsize=(7, 5))
     for j, m in enumerate(sorted({r["material"] for r in rows})):
         sel = [r for r in rows if r["material"] == m]
-        ok = [r for r in sel if r["status"] == "ok" and r["stall_bracket"] == "inside"]
+        ok = [r for r in sel if _front_candidate(r)]
         off = [r for r in sel if r not in ok]
         ax.scatter([r["stall_load_N"] for r in ok], [r["power_density_W_per_kg"] for r in ok], s=12, alpha=0.5,
                    color=f"C{j}", label=m)
