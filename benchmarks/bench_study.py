@@ -83,7 +83,7 @@ _BARRIER = None
 
 def _init(core_queue, barrier):
     global _BARRIER
-    from jaxworm.sweep import _worker_init
+    from jaxworm.workers import _worker_init
 
     _worker_init(core_queue, None)
     _BARRIER = barrier
@@ -116,7 +116,7 @@ def pinned(workers: int, batch: int, seconds: float, repeats: int) -> dict:
     """Steps per second of ``workers`` pinned processes running together."""
     import multiprocessing as mp
 
-    from jaxworm.sweep import available_cores
+    from jaxworm.workers import available_cores
 
     ctx = mp.get_context("spawn")
     cores = available_cores()

@@ -32,10 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import math
-import os
-import re
 import time
 from collections.abc import Callable, Sequence
 from functools import partial
@@ -50,6 +47,8 @@ from . import integrator, observables
 from .design import Design
 from .model import derive, direction_weight
 from .simulate import RunConfig, _usable
+from .store import ChunkStore
+from .workers import WorkerPool, available_cores  # noqa: F401  (re-exported)
 
 #: Status names of a sweep row: the simulation's codes plus ``infeasible`` (never simulated).
 STATUS_NAMES = observables.STATUS_NAMES + ("infeasible",)
@@ -375,143 +374,6 @@ def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
         out["best_frequency_Hz"] = np.where(none, np.nan, out["best_frequency_Hz"])
     out["status"] = out["status"].astype(int)
     return out
-
-
-# --- worker processes ------------------------------------------------------------------------------
-
-def available_cores() -> list[int]:
-    """The cores this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return sorted(os.sched_getaffinity(0))
-    return list(range(os.cpu_count() or 1))
-
-
-def _worker_init(core_queue, warm: tuple | None) -> None:
-    core = core_queue.get()
-    if core is not None and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {core})
-    # one device per worker: the parent may have asked for one device per core
-    flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
-    os.environ["XLA_FLAGS"] = flags.strip()
-    import jaxworm  # noqa: F401  (float64 on, before anything is traced)
-
-    if warm is not None:  # compile the kernel now, while the parent prepares the sweep
-        n_measure, batch, direction, settling = warm
-        from .prototype import PROTOTYPE
-        from .simulate import broadcast_design
-
-        cfg = RunConfig(settle_s=0.0, n_measure=n_measure)
-        evaluate_own_step(broadcast_design(PROTOTYPE, 1), [direction], [0.0], [2000.0], cfg, batch=batch,
-                          settling=None)
-
-
-def _worker_task(task: dict) -> tuple[int, dict, float]:
-    t0 = time.perf_counter()
-    designs = Design(**task["designs"])
-    cfg = RunConfig(**task["config"])
-    res = peak_chunk(designs, task["push"], task["load"], task["grid"], cfg,
-                     refine_points=task["refine_points"], batch=task["batch"], settling=task["settling"])
-    return task["index"], res, time.perf_counter() - t0
-
-
-class WorkerPool:
-    """Processes that each run chunks on one pinned core with one jax device.
-
-    Why processes: XLA's CPU runtime runs the ~45 small fusions of one integration step as separate
-    tasks and hands independent ones to other threads of its pool. For a step of a few microseconds
-    the hand-off between cores costs more than it saves: one process left free on two cores ran at
-    about half the speed of the same process pinned to one core (PERF measurements in
-    ``benchmarks/bench_study.py``), and two jax devices in one process share that pool and contend in
-    the same way. One pinned process per core runs each step on one core, with nothing to contend
-    for, so two cores give about twice the throughput of one.
-    """
-
-    def __init__(self, workers: int, warm: tuple | None = None):
-        import multiprocessing as mp
-
-        ctx = mp.get_context("spawn")
-        cores = available_cores()
-        self.size = max(1, min(workers, len(cores)))
-        queue = ctx.Queue()
-        for i in range(self.size):
-            queue.put(cores[i % len(cores)] if len(cores) > 1 else None)
-        self._pool = ctx.Pool(self.size, initializer=_worker_init, initargs=(queue, warm))
-
-    def imap(self, tasks):
-        return self._pool.imap_unordered(_worker_task, tasks)
-
-    def close(self):
-        self._pool.terminate()
-        self._pool.join()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-# --- resumable chunk store -------------------------------------------------------------------------
-
-class ChunkStore:
-    """Finished chunks of one sweep, one ``.npz`` file each, under a folder.
-
-    The folder holds a manifest with the sweep's fingerprint (every input that changes its results);
-    a store with another fingerprint is from another sweep and is cleared. Files are written to a
-    temporary name and renamed, so a chunk is either complete on disk or absent.
-    """
-
-    MANIFEST = "manifest.json"
-
-    def __init__(self, folder: str | Path, fingerprint: str, n_chunks: int):
-        self.folder = Path(folder)
-        self.fingerprint = fingerprint
-        self.n_chunks = n_chunks
-        self.folder.mkdir(parents=True, exist_ok=True)
-        manifest = self.folder / self.MANIFEST
-        old = None
-        if manifest.exists():
-            try:
-                old = json.loads(manifest.read_text()).get("fingerprint")
-            except (OSError, ValueError):
-                old = None
-        if old != fingerprint:
-            for f in self.folder.glob("chunk_*.npz"):
-                f.unlink()
-            tmp = manifest.with_suffix(".tmp")
-            tmp.write_text(json.dumps({"fingerprint": fingerprint, "n_chunks": n_chunks}))
-            os.replace(tmp, manifest)
-        self.resumed = sorted(self.done())
-
-    def _path(self, i: int) -> Path:
-        return self.folder / f"chunk_{i:05d}.npz"
-
-    def done(self) -> set[int]:
-        out = set()
-        for f in self.folder.glob("chunk_*.npz"):
-            try:
-                out.add(int(f.stem.split("_")[1]))
-            except ValueError:
-                continue
-        return {i for i in out if i < self.n_chunks}
-
-    def save(self, i: int, result: dict) -> None:
-        tmp = self.folder / f".chunk_{i:05d}.{os.getpid()}.tmp.npz"
-        np.savez(tmp, **result)
-        os.replace(tmp, self._path(i))
-
-    def load(self, i: int) -> dict:
-        with np.load(self._path(i)) as z:
-            return {k: z[k] for k in z.files}
-
-    def remove(self) -> None:
-        for f in self.folder.glob("*"):
-            if f.is_file():
-                f.unlink()
-        try:
-            self.folder.rmdir()
-        except OSError:
-            pass
 
 
 # --- the sweep -------------------------------------------------------------------------------------

@@ -69,7 +69,7 @@ def _settling(args, spec_settling):
 
 
 def _workers(args) -> int:
-    from jaxworm.sweep import available_cores
+    from jaxworm.workers import available_cores
 
     return args.workers if args.workers is not None else len(available_cores())
 
