@@ -1,6 +1,6 @@
 """Sweep definitions: a TOML file names the factor, its values, the loads and the direction.
 
-Example (``sweeps/fig14b.toml``)::
+Example (``jaxworm/specs/fig14b.toml``, found by the name ``fig14b``)::
 
     name = "fig14b"
     title = "Stack length (paper Fig. 14b)"
@@ -250,13 +250,38 @@ def load_spec(path: str | Path) -> SweepSpec:
     return parse_spec(data, str(path))
 
 
-#: The paper's figures in order, each a file ``sweeps/<name>.toml``.
+#: The paper's figures in order, each a spec ``<name>.toml`` of :func:`default_spec_dir`.
 PAPER_FIGURES = ("fig11", "fig12a", "fig12b", "fig12c", "fig13a", "fig13b", "fig14a", "fig14b", "fig15")
 
 
 def default_spec_dir() -> Path:
-    """The repository's ``sweeps/`` folder (next to the package)."""
-    return Path(__file__).resolve().parent.parent / "sweeps"
+    """The specs shipped with the package (``jaxworm/specs/``): the paper's figures and ``grid9``."""
+    return Path(__file__).resolve().parent / "specs"
+
+
+def spec_names(folder: str | Path | None = None) -> list[str]:
+    """Names of the specs in ``folder`` (default: the package's), sorted."""
+    folder = default_spec_dir() if folder is None else Path(folder)
+    return sorted(p.stem for p in folder.glob("*.toml"))
+
+
+def find_spec(name_or_path: str | Path) -> Path:
+    """The file of a spec given by path (``my.toml``) or by the name of a shipped one (``fig14b``).
+
+    A path that exists wins; otherwise the name (with or without ``.toml``) is looked up among the
+    package's specs. :class:`SpecError` lists the known names when neither is found.
+    """
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    text = str(name_or_path)
+    stem = text[:-5] if text.endswith(".toml") else text
+    if "/" not in stem and "\\" not in stem:
+        shipped = default_spec_dir() / f"{stem}.toml"
+        if shipped.is_file():
+            return shipped
+    raise SpecError(f"no such sweep spec: {text} (not a file, nor one of the shipped specs: "
+                    f"{', '.join(spec_names())})")
 
 
 def paper_specs(folder: str | Path | None = None) -> list[SweepSpec]:

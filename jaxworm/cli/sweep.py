@@ -303,10 +303,13 @@ def sa_grid(args):
 
 
 def _spec_path(text: str) -> Path:
-    path = Path(text)
-    if not path.is_file():
-        raise argparse.ArgumentTypeError(f"no such sweep spec: {text}")
-    return path
+    """A spec file by path, or a shipped spec by name (``fig14b``, ``grid9``)."""
+    from jaxworm.sweep_spec import SpecError, find_spec
+
+    try:
+        return find_spec(text)
+    except SpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _folder(text: str) -> Path:
@@ -322,7 +325,8 @@ def register(sub) -> None:
                        "best_frequency_Hz, speed_mm_s, power_W, mass_kg, power_density_W_per_kg, status) and a "
                        "PNG beside it. Finished chunks are kept in OUT.parts/ until the sweep completes; "
                        "run the same command again after an interruption to resume.")
-    p.add_argument("spec", type=_spec_path, metavar="SPEC.toml", help="sweep definition")
+    p.add_argument("spec", type=_spec_path, metavar="SPEC", help="sweep definition: a TOML file, or the name of a "
+                   "shipped one (fig11 .. fig15, grid9)")
     p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV to write")
     p.add_argument("--no-plot", action="store_true", help="write the CSV only")
     _add_run_options(p)
@@ -333,7 +337,7 @@ def register(sub) -> None:
                        "write DIR/<fig>.csv and .png for each and DIR/study.png, and print the wall time.")
     p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
     p.add_argument("--specs", type=_folder, default=None, metavar="DIR",
-                   help="folder of the sweep specs (default: the repository's sweeps/)")
+                   help="folder of the sweep specs (default: the package's jaxworm/specs/)")
     p.add_argument("--no-plot", action="store_true", help="write the CSVs only")
     _add_run_options(p)
     p.set_defaults(func=cmd_study)
