@@ -25,11 +25,10 @@ import math
 from collections import namedtuple
 from functools import partial
 
-import numpy as np
-from numba import njit, prange
-
 import jax
 import jax.numpy as jnp
+import numpy as np
+from numba import njit, prange
 
 from jaxworm import integrator
 from jaxworm import model as mdl
