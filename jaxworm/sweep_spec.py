@@ -23,6 +23,25 @@ Example (``jaxworm/specs/fig14b.toml``, found by the name ``fig14b``)::
 
 For ``factor = "tube_material"`` the values are material names. Every key is checked: a malformed
 spec raises :class:`SpecError` naming the file and the key.
+
+A *multi-factor* spec names several factors in a ``[factors]`` table instead of ``factor``; the grid
+is their Cartesian product (the materials included), every design at every load (``jaxworm/specs/
+grid9.toml``)::
+
+    name = "grid2"
+    loads_N = [500]
+    [factors]
+    stack_length = [0.8, 1.0, 1.2]                      # values
+    thread_lead = { start = 0.8, stop = 1.2, num = 3 }  # or a range, as above
+    tube_material = ["45_steel", "2A12"]                # material names
+
+    [design]                                            # optional, default kind = "full"
+    kind = "sobol"          # "full": the product; "subset": n designs of the product drawn without
+    n = 64                  # replacement; "sobol" (scrambled, n a power of two) or "lhs": n points
+    seed = 0                # over [min, max] of each factor's values, materials drawn evenly
+
+``fixed``, ``material``, ``frequencies`` and ``run`` mean what they mean for one factor (a factor
+of the grid may not also be fixed). Such a spec parses to a :class:`GridSpec`.
 """
 
 from __future__ import annotations
@@ -30,6 +49,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+
+import numpy as np
 
 from . import factors as fct
 from .model import DIRECTIONS
@@ -47,6 +68,11 @@ class SpecError(ValueError):
 
 _TOP_KEYS = {"name", "title", "factor", "values", "range", "loads_N", "direction", "fixed", "material",
              "frequencies", "run", "paper"}
+_GRID_TOP_KEYS = {"name", "title", "factors", "design", "loads_N", "direction", "fixed", "material",
+                  "frequencies", "run", "paper"}
+_DESIGN_KEYS = {"kind", "n", "seed"}
+#: How a multi-factor spec picks its designs (see the module docstring).
+DESIGN_KINDS = ("full", "subset", "sobol", "lhs")
 _FREQ_KEYS = {"grid_Hz", "start", "stop", "step", "refine_points"}
 _RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "settle_taus", "max_settle_s"}
 _RANGE_KEYS = {"start", "stop", "step", "num"}
@@ -94,6 +120,127 @@ class SweepSpec:
         if "max_settle_s" in run:
             changes["max_s"] = run["max_settle_s"]
         return dataclasses.replace(DEFAULT_SETTLING, **changes) if changes else DEFAULT_SETTLING
+
+
+#: Result columns of a multi-factor table, after one column per design factor (:data:`FACTOR_NAMES`).
+GRID_RESULT_COLUMNS = ("load_N", "best_frequency_Hz", "speed_mm_s", "power_W", "mass_kg", "power_density_W_per_kg",
+                       "status")
+
+
+@dataclasses.dataclass(frozen=True)
+class GridSpec:
+    """A parsed multi-factor spec: the product of several factors' values, or a sample of their ranges."""
+
+    name: str
+    title: str
+    factors: tuple[tuple[str, tuple], ...]  # (factor, values) in FACTOR_NAMES order
+    loads_N: tuple[float, ...]
+    kind: str = "full"  # one of DESIGN_KINDS
+    n: int | None = None  # designs of a subset or a sampled design
+    seed: int = 0
+    direction: str = "push"
+    fixed: tuple[tuple[str, float], ...] = ()
+    material: str | None = None
+    grid_Hz: tuple[float, ...] | None = None
+    refine_points: int | None = None
+    run: tuple[tuple[str, float], ...] = ()
+    paper: str = ""
+    source: str = ""
+
+    run_config = SweepSpec.run_config
+    settling = SweepSpec.settling
+
+    @property
+    def full_size(self) -> int:
+        """Designs in the full product of the factors' values."""
+        return math.prod(len(v) for _, v in self.factors)
+
+    @property
+    def n_designs(self) -> int:
+        return self.full_size if self.kind == "full" else int(self.n)
+
+    def designs(self) -> dict[str, np.ndarray]:
+        """Every design's nine factors: a dict of arrays of shape (n_designs,), FACTOR_NAMES order.
+
+        Factors the spec does not vary hold their ``fixed`` value (1.0 if none) and the tube
+        material ``material`` (the prototype's if none). The full product runs with the last named
+        factor fastest; a subset is drawn without replacement and kept in product order.
+        """
+        names = [f for f, _ in self.factors]
+        levels = [v for _, v in self.factors]
+        n = self.n_designs
+        picked: dict[str, np.ndarray] = {}
+        if self.kind in ("full", "subset"):
+            if self.kind == "full":
+                flat = np.arange(self.full_size)
+            else:
+                flat = np.sort(np.random.default_rng(self.seed).choice(self.full_size, n, replace=False))
+            idx = np.unravel_index(flat, [len(v) for v in levels]) if levels else ()
+            for name, vals, i in zip(names, levels, idx, strict=True):
+                picked[name] = np.asarray(vals, dtype=object if name == "tube_material" else float)[i]
+        else:
+            from scipy.stats import qmc
+
+            varied = [k for k, v in enumerate(levels) if len(v) > 1]
+            if self.kind == "sobol":
+                u = qmc.Sobol(len(varied), scramble=True, seed=self.seed).random(n)
+            else:
+                u = qmc.LatinHypercube(len(varied), seed=self.seed).random(n)
+            for name, vals in zip(names, levels, strict=True):
+                picked[name] = np.full(n, vals[0], dtype=object if name == "tube_material" else float)
+            for col, k in enumerate(varied):
+                name, vals = names[k], levels[k]
+                if name == "tube_material":  # equal strata of the unit interval, one per material
+                    pick = np.minimum((u[:, col] * len(vals)).astype(int), len(vals) - 1)
+                    picked[name] = np.asarray(vals, dtype=object)[pick]
+                else:
+                    lo, hi = min(vals), max(vals)
+                    picked[name] = lo + u[:, col] * (hi - lo)
+        fixed = dict(self.fixed)
+        out = {}
+        for name in fct.FACTOR_NAMES:
+            if name in picked:
+                out[name] = picked[name]
+            elif name == "tube_material":
+                out[name] = np.full(n, self.material or fct.DEFAULT_MATERIAL, dtype=object)
+            else:
+                out[name] = np.full(n, float(fixed.get(name, 1.0)))
+        return out
+
+    def cases(self) -> list:
+        """One :class:`~jaxworm.sweep.Case` per design, in :meth:`designs` order."""
+        from .sweep import Case
+
+        d = self.designs()
+        return [Case.of({k: d[k][i] for k in fct.CONTINUOUS_FACTORS}, str(d["tube_material"][i]), self.name, float(i))
+                for i in range(self.n_designs)]
+
+    def frame(self, result):
+        """The result of running :meth:`cases` as a table: one row per (design, load), design outer;
+        a column per factor, then :data:`GRID_RESULT_COLUMNS`."""
+        import pandas as pd
+
+        from .sweep import STATUS_NAMES
+
+        nl = len(result.loads_N)
+        d = self.designs()
+        table = {k: np.repeat(v, nl) for k, v in d.items()}
+        table["load_N"] = result.point_loads
+        table["best_frequency_Hz"] = result.best_frequency_Hz
+        table["speed_mm_s"] = 1e3 * result.speed_m_per_s
+        table["power_W"] = result.power_W
+        table["mass_kg"] = result.mass_kg
+        table["power_density_W_per_kg"] = result.power_density_W_per_kg
+        table["status"] = [STATUS_NAMES[int(c)] for c in result.status]
+        frame = pd.DataFrame(table)
+        frame["tube_material"] = frame["tube_material"].astype(str)
+        return frame
+
+    def to_dict(self) -> dict:
+        """The spec as plain data (for provenance)."""
+        out = dataclasses.asdict(self)
+        out["factors"] = {k: list(v) for k, v in self.factors}
+        return out
 
 
 def _err(src: str, key: str, msg: str) -> SpecError:
@@ -147,17 +294,8 @@ def _range(src, key, r) -> tuple[float, ...]:
     return tuple(round(start + step * i, 12) for i in range(count))
 
 
-def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
-    """A :class:`SweepSpec` from the dict of a TOML file; :class:`SpecError` names any bad key."""
-    src = source
-    if not isinstance(data, dict):
-        raise SpecError(f"{src}: a sweep spec is a TOML table")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise _err(src, unknown[0], f"unknown key; known keys: {', '.join(sorted(_TOP_KEYS))}")
-    for req in ("factor", "loads_N"):
-        if req not in data:
-            raise _err(src, req, "missing")
+def _header(src, data, source) -> dict:
+    """name, title and paper of a spec."""
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name.strip() or any(c in name for c in "/\\"):
         raise _err(src, "name", f"must be a plain non-empty string, got {name!r}")
@@ -167,25 +305,22 @@ def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
     paper = data.get("paper", "")
     if not isinstance(paper, str):
         raise _err(src, "paper", f"must be a string, got {paper!r}")
-    factor = data["factor"]
-    if factor not in fct.FACTOR_NAMES:
-        raise _err(src, "factor", f"unknown design factor {factor!r}; known factors: {', '.join(fct.FACTOR_NAMES)}")
-    if ("values" in data) == ("range" in data):
-        raise _err(src, "values", "give exactly one of values and range")
-    if factor == "tube_material":
-        if "range" in data:
-            raise _err(src, "range", "tube_material takes a list of material names in values")
-        vals = data["values"]
-        if not isinstance(vals, list) or not vals:
-            raise _err(src, "values", "must be a non-empty list of material names")
-        for i, v in enumerate(vals):
-            if v not in fct.MATERIAL_NAMES:
-                raise _err(src, f"values[{i}]", f"unknown material {v!r}; known: {', '.join(fct.MATERIAL_NAMES)}")
-        values = tuple(vals)
-    elif "values" in data:
-        values = _numbers(src, "values", data["values"])
-    else:
-        values = _range(src, "range", data["range"])
+    return {"name": name, "title": title, "paper": paper}
+
+
+def _materials(src, key, vals) -> tuple[str, ...]:
+    if not isinstance(vals, list) or not vals:
+        raise _err(src, key, "must be a non-empty list of material names")
+    for i, v in enumerate(vals):
+        if v not in fct.MATERIAL_NAMES:
+            raise _err(src, f"{key}[{i}]", f"unknown material {v!r}; known: {', '.join(fct.MATERIAL_NAMES)}")
+    if len(set(vals)) != len(vals):
+        raise _err(src, key, f"lists a material twice: {vals!r}")
+    return tuple(vals)
+
+
+def _operating(src, data, varied: set[str]) -> dict:
+    """loads, direction, fixed factors, material, frequencies and run settings of a spec."""
     loads = _numbers(src, "loads_N", data["loads_N"], nonneg=True)
     direction = data.get("direction", "push")
     if direction not in DIRECTIONS:
@@ -194,11 +329,12 @@ def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
     if "fixed" in data:
         tab = _table(src, "fixed", data["fixed"], set(fct.CONTINUOUS_FACTORS))
         fixed = {k: _number(src, f"fixed.{k}", v, positive=True) for k, v in tab.items()}
-        if factor in fixed:
-            raise _err(src, f"fixed.{factor}", "is the swept factor")
+        for factor in varied:
+            if factor in fixed:
+                raise _err(src, f"fixed.{factor}", "is the swept factor")
     material = data.get("material")
     if material is not None:
-        if factor == "tube_material":
+        if "tube_material" in varied:
             raise _err(src, "material", "is the swept factor")
         if material not in fct.MATERIAL_NAMES:
             raise _err(src, "material", f"unknown material {material!r}; known: {', '.join(fct.MATERIAL_NAMES)}")
@@ -229,9 +365,102 @@ def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec:
                 run[k] = v
             else:
                 run[k] = _number(src, f"run.{k}", v, nonneg=True)
-    return SweepSpec(name=name, title=title, factor=factor, values=values, loads_N=loads, direction=direction,
-                     fixed=tuple(sorted(fixed.items())), material=material, grid_Hz=grid, refine_points=refine,
-                     run=tuple(sorted(run.items())), paper=paper, source=source)
+    return {"loads_N": loads, "direction": direction, "fixed": tuple(sorted(fixed.items())), "material": material,
+            "grid_Hz": grid, "refine_points": refine, "run": tuple(sorted(run.items()))}
+
+
+def _check_keys(src, data, known: set[str], required: tuple[str, ...]) -> None:
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise _err(src, unknown[0], f"unknown key; known keys: {', '.join(sorted(known))}")
+    for req in required:
+        if req not in data:
+            raise _err(src, req, "missing")
+
+
+def parse_spec(data: dict, source: str = "<spec>") -> SweepSpec | GridSpec:
+    """A :class:`SweepSpec` (or, with ``[factors]``, a :class:`GridSpec`) from the dict of a TOML file;
+    :class:`SpecError` names any bad key."""
+    src = source
+    if not isinstance(data, dict):
+        raise SpecError(f"{src}: a sweep spec is a TOML table")
+    if "factors" in data:
+        if "factor" in data:
+            raise _err(src, "factors", "give factor (one factor) or factors (a grid), not both")
+        return parse_grid_spec(data, source)
+    _check_keys(src, data, _TOP_KEYS, ("factor", "loads_N"))
+    head = _header(src, data, source)
+    factor = data["factor"]
+    if factor not in fct.FACTOR_NAMES:
+        raise _err(src, "factor", f"unknown design factor {factor!r}; known factors: {', '.join(fct.FACTOR_NAMES)}")
+    if ("values" in data) == ("range" in data):
+        raise _err(src, "values", "give exactly one of values and range")
+    if factor == "tube_material":
+        if "range" in data:
+            raise _err(src, "range", "tube_material takes a list of material names in values")
+        values = _materials(src, "values", data["values"])
+    elif "values" in data:
+        values = _numbers(src, "values", data["values"])
+    else:
+        values = _range(src, "range", data["range"])
+    return SweepSpec(factor=factor, values=values, source=source, **head, **_operating(src, data, {factor}))
+
+
+def parse_grid_spec(data: dict, source: str = "<spec>") -> GridSpec:
+    """A :class:`GridSpec` from the dict of a multi-factor TOML spec; :class:`SpecError` names any bad key."""
+    src = source
+    _check_keys(src, data, _GRID_TOP_KEYS, ("factors", "loads_N"))
+    head = _header(src, data, source)
+    tab = data["factors"]
+    if not isinstance(tab, dict) or not tab:
+        raise _err(src, "factors", f"must be a non-empty table of factor = values, got {tab!r}")
+    factors = {}
+    for name in tab:  # in canonical order below; unknown names first
+        if name not in fct.FACTOR_NAMES:
+            raise _err(src, f"factors.{name}", f"unknown design factor; known factors: {', '.join(fct.FACTOR_NAMES)}")
+    for name in [n for n in fct.FACTOR_NAMES if n in tab]:
+        key, v = f"factors.{name}", tab[name]
+        if name == "tube_material":
+            factors[name] = _materials(src, key, v)
+            continue
+        if isinstance(v, dict):
+            vals = _range(src, key, v)
+        else:
+            vals = _numbers(src, key, v, positive=True)
+        for i, x in enumerate(vals):
+            if x <= 0:
+                raise _err(src, f"{key}[{i}]", f"must be a factor > 0, got {x:g}")
+        if len(set(vals)) != len(vals):
+            raise _err(src, key, f"lists a value twice: {list(vals)!r}")
+        factors[name] = tuple(vals)
+    kind, n, seed = "full", None, 0
+    if "design" in data:
+        d = _table(src, "design", data["design"], _DESIGN_KEYS)
+        kind = d.get("kind", "full")
+        if kind not in DESIGN_KINDS:
+            raise _err(src, "design.kind", f"must be one of {', '.join(DESIGN_KINDS)}, got {kind!r}")
+        if "seed" in d:
+            seed = d["seed"]
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise _err(src, "design.seed", f"must be an integer >= 0, got {seed!r}")
+        if kind == "full":
+            if "n" in d:
+                raise _err(src, "design.n", "a full grid takes every design; give n with kind subset, sobol or lhs")
+        else:
+            if "n" not in d:
+                raise _err(src, "design.n", f"missing: kind {kind!r} needs the number of designs")
+            n = d["n"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise _err(src, "design.n", f"must be an integer >= 1, got {n!r}")
+            full = math.prod(len(v) for v in factors.values())
+            if kind == "subset" and n > full:
+                raise _err(src, "design.n", f"a subset of the {full} designs of the product cannot hold {n}")
+            if kind == "sobol" and n & (n - 1):
+                raise _err(src, "design.n", f"a Sobol' design needs a power of two (its balance), got {n}")
+            if kind in ("sobol", "lhs") and not any(len(v) > 1 for v in factors.values()):
+                raise _err(src, "factors", "a sampled design needs a factor with more than one value")
+    return GridSpec(factors=tuple(factors.items()), kind=kind, n=n, seed=seed, source=source, **head,
+                    **_operating(src, data, set(factors)))
 
 
 def load_spec(path: str | Path) -> SweepSpec:
@@ -291,3 +520,68 @@ def paper_specs(folder: str | Path | None = None) -> list[SweepSpec]:
     if missing:
         raise SpecError(f"{folder}: missing sweep specs {', '.join(missing)}")
     return [load_spec(folder / f"{n}.toml") for n in PAPER_FIGURES]
+
+
+def run_budget(cases, loads_N, direction: str, grid, refine_points: int, config, settling, *,
+               chunk_points: int = 64, sample: int = 256) -> dict:
+    """What a sweep will cost, before it runs: designs, points, runs, integration steps and bytes.
+
+    The steps are estimated from up to ``sample`` designs spread evenly over ``cases``: each run lasts
+    its design's settling time (:func:`jaxworm.sweep.settle_time`) plus ``n_measure + 1`` periods of
+    its frequency at ``SAFETY`` times its critical step, over every coarse frequency and
+    ``refine_points`` more near the middle of the grid. The bytes are those of the result table
+    (one row of ~16 columns per point) and of the chunk store kept while the sweep runs.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from . import integrator
+    from . import sweep as sw
+    from .model import derive, direction_weight
+
+    cases = list(cases)
+    grid = np.sort(np.asarray(grid, float))
+    n_points = len(cases) * len(loads_N)
+    pick = np.unique(np.linspace(0, len(cases) - 1, min(sample, len(cases))).round().astype(int))
+    designs = jax.tree_util.tree_map(jnp.asarray, sw.case_designs([cases[i] for i in pick]))
+    w = direction_weight(direction)
+    ok = np.asarray(fct.feasible(designs), bool)
+
+    @jax.jit
+    def costs(d):
+        def one(x):
+            m = derive(x, w)
+            return integrator.critical_time_step(m), sw.coupler_time_constant(m)
+
+        return jax.vmap(one)(d)
+
+    crit, tau = (np.asarray(x) for x in costs(designs))
+    settle = np.asarray(sw.settle_time(jnp.asarray(tau), config.settle_s, settling)[0], float)
+    dt = integrator.SAFETY * crit
+    if config.dt_s is not None:
+        dt = np.minimum(dt, config.dt_s)
+    f_mid = float(grid[len(grid) // 2])
+    per_run = [(settle + (config.n_measure + 1.0) / f) / dt for f in grid] + [(settle + (config.n_measure + 1.0) / f_mid) / dt] * refine_points
+    steps_per_point = np.sum(per_run, axis=0)
+    feasible_share = float(ok.mean()) if ok.size else 0.0
+    mean_steps = float(np.mean(steps_per_point[ok])) if ok.any() else 0.0
+    runs = n_points * (grid.size + refine_points)
+    return {
+        "designs": len(cases),
+        "loads": len(loads_N),
+        "points": n_points,
+        "runs": int(round(runs * feasible_share)),
+        "estimated_steps": float(n_points * feasible_share * mean_steps),
+        "feasible_share": feasible_share,
+        "table_bytes": int(n_points * 16 * 8),
+        "store_bytes": int(n_points * 6 * 8 + math.ceil(n_points / max(chunk_points, 1)) * 1024),
+        "sampled_designs": int(pick.size),
+    }
+
+
+def describe_budget(b: dict) -> str:
+    """One line for :func:`run_budget`'s numbers."""
+    mb = 1.0 / 2**20
+    return (f"{b['designs']} designs x {b['loads']} loads = {b['points']} points, {b['runs']} runs, "
+            f"~{b['estimated_steps']:.3g} integration steps (from {b['sampled_designs']} designs); "
+            f"result table ~{b['table_bytes'] * mb:.1f} MiB, chunk store ~{b['store_bytes'] * mb:.1f} MiB")
