@@ -395,7 +395,7 @@ def sensitivities(base: Design, theta, push, load_N, *, to_design, config: RunCo
 
     ``base`` is a batch of designs (leaves of shape (n,)), ``theta`` an (n, k+1) array whose last
     column is the drive frequency (Hz), and ``to_design(base_i, theta_i[:-1])`` the design of a point.
-    The run is the one :func:`jaxworm.simulate.evaluate` makes (same step; same step count when
+    The run is the one :func:`jaxworm.simulate.evaluate_fixed` makes (same step; same step count when
     ``min_frequency_Hz`` is the batch's), so the values agree with it.
 
     Returns numpy arrays: ``speed_m_per_s``, ``power_W``, ``mass_kg``, ``power_density_W_per_kg``,

@@ -106,12 +106,18 @@ def _ramp(t_over_period):
     return 0.5 * (1.0 - jnp.cos(jnp.pi * r))
 
 
-def step(m: mdl.Model, s: mdl.State, *, load_N, drive, stroke_m, dt) -> mdl.State:
-    """One semi-implicit Euler step of length ``dt`` (s)."""
+def step(m: mdl.Model, s: mdl.State, *, load_N, drive, stroke_m, dt, dt_over_mass=None) -> mdl.State:
+    """One semi-implicit Euler step of length ``dt`` (s).
+
+    ``dt_over_mass`` (dt over each inertia, ordered like :func:`jaxworm.model.inertias`) may be
+    computed once outside a loop: a division per degree of freedom and step is otherwise left in the
+    loop, and divisions are the slowest arithmetic the step does.
+    """
     f, (z_td, z_th, z_fd, z_fh), p_stack = mdl.forces(m, s, load_N=load_N, drive=drive, stroke_m=stroke_m,
                                                       dt=dt)
-    inv = mdl.inertias(m)
-    new_v = [getattr(s, v) + dt * fi / mi for v, fi, mi in zip(mdl.VELOCITIES, f, inv)]
+    if dt_over_mass is None:
+        dt_over_mass = [dt / mi for mi in mdl.inertias(m)]
+    new_v = [getattr(s, v) + hi * fi for v, fi, hi in zip(mdl.VELOCITIES, f, dt_over_mass)]
     new_y = [getattr(s, y) + dt * v for y, v in zip(mdl.POSITIONS, new_v)]
     return mdl.State(*new_y, *new_v, z_td, z_th, z_fd, z_fh, p_stack)
 
@@ -236,3 +242,197 @@ def trajectory(m: mdl.Model, load_N, frequency_Hz, *, n_periods: int, steps_per_
     _, states = jax.lax.scan(chunk, mdl.initial_state(m), jnp.arange(total // record_every))
     t = (jnp.arange(total // record_every) + 1) * record_every * dt
     return t, states
+
+
+# --- runs that start near their periodic steady state ---------------------------------------------
+
+class Plan(NamedTuple):
+    """How one run is laid out, in whole periods of its own drive frequency (traced integers).
+
+    The run warms up for ``warm`` periods (the load ramps in over the first). Then, for a steady
+    start (``max_rounds`` > 0), it makes rounds of three blocks of ``block`` periods: after each
+    round the slow coupler wind-up is extrapolated to its limit (:func:`extrapolated_jump`) and
+    both rotors are shifted there. Rounds go on while the jump exceeds ``jump_tol_rad``, at most
+    ``max_rounds`` of them; a round whose relaxation is too slow to extrapolate from its blocks
+    doubles the block length for the next. Then ``settle`` periods, then the measuring window.
+    Every field may differ between the lanes of a batch.
+    """
+
+    steps_per_period: jax.Array
+    warm: jax.Array
+    block: jax.Array
+    max_rounds: jax.Array
+    settle: jax.Array
+    jump_tol_rad: jax.Array
+    max_periods: jax.Array
+
+    def least_periods(self, n_measure):
+        """Periods of the shortest run the plan allows (the cost estimate for ordering runs)."""
+        return self.warm + 3 * self.block * jnp.minimum(self.max_rounds, 1) + self.settle + n_measure
+
+
+#: Largest accepted contraction of the slow wind-up per block: closer to 1 the extrapolation
+#: divides by ~(1 - q) and amplifies the period-to-period scatter of the block means.
+MAX_BLOCK_RATIO = 0.95
+#: Longest block (periods) a round may grow to.
+MAX_BLOCK_PERIODS = 64
+
+
+def extrapolated_jump(b0, b1, b2):
+    """Shift (rad) that moves a first-order relaxation from the end of block 2 to its limit.
+
+    ``b0, b1, b2`` are the means of a slowly relaxing variable over three consecutive, equally long
+    blocks. For x(t) = L + A exp(-t / tau) the differences of block means form a geometric series of
+    ratio q = exp(-T_b / tau) = (b2 - b1) / (b1 - b0) (Aitken's delta-squared), the limit is
+    L = b2 + (b2 - b1) q / (1 - q), and the value at the end of block 2 lies at
+    (b2 - L) q lambda / (1 - q) from L, lambda = -ln q (the mean of exp over a block against its end
+    value). The jump is L minus that end value. It is refused (0) unless 0 < q < MAX_BLOCK_RATIO: an
+    oscillating or non-contracting sequence is not a first-order relaxation, and the run then
+    relaxes on its own dynamics.
+
+    Returns ``(jump, q, accepted)``.
+    """
+    d1 = b1 - b0
+    d2 = b2 - b1
+    safe = jnp.where(d1 == 0.0, 1.0, d1)
+    q = jnp.where(d1 == 0.0, 0.0, d2 / safe)
+    ok = (q > 0.0) & (q < MAX_BLOCK_RATIO)
+    qs = jnp.where(ok, q, 0.5)
+    lam = -jnp.log(qs)
+    jump = d2 * qs * qs * lam / (1.0 - qs) ** 2
+    return jnp.where(ok, jump, 0.0), q, ok
+
+
+class LaneRecord(NamedTuple):
+    """What a planned run keeps: the period record, its length and its slow-mode measurements."""
+
+    period: PeriodRecord
+    steps: jax.Array  # steps the run recorded (it ends when its measuring window is full)
+    block_ratio: jax.Array  # per-block contraction of the last accepted extrapolation (nan if none)
+    block_periods: jax.Array  # the block length of that extrapolation
+    rounds: jax.Array  # extrapolation rounds made
+    capped: jax.Array  # the run reached max_periods before its window was full
+
+
+_WARM, _JUMP, _SETTLE, _MEASURE, _DONE = 0, 1, 2, 3, 4
+
+
+class _Lane(NamedTuple):
+    s: mdl.State
+    buf: jax.Array
+    i: jax.Array  # step within the period
+    slot: jax.Array
+    k: jax.Array  # periods completed
+    phase: jax.Array
+    in_phase: jax.Array  # periods completed in this phase (warm, settle, measure) or block (jump)
+    gap: jax.Array
+    vmax: jax.Array
+    acc: jax.Array
+    blk: jax.Array
+    b0: jax.Array
+    b1: jax.Array
+    block: jax.Array
+    rounds: jax.Array
+    ratio: jax.Array
+    ratio_block: jax.Array
+    steps: jax.Array
+    capped: jax.Array
+
+
+def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_keep: int):
+    """Run a batch of planned runs (leading axis on every argument); see :class:`Plan`.
+
+    One loop steps every lane until every lane's measuring window is full (or its ``max_periods``
+    is reached); a finished lane keeps stepping unrecorded, so its record is exactly that of its own
+    run, whatever it is batched with (no masking of the state is needed). The slow variable is the
+    mean coupler wind-up of the two motors, phi - theta; each extrapolation shifts both rotors by
+    the same angle (the rotor speeds follow within a millisecond, their own time constant
+    J / (dT/domega)). Returns a :class:`LaneRecord` per lane.
+    """
+    keep = n_keep + 1
+
+    def init(m, plan):
+        s0 = mdl.initial_state(m)
+        dtype = s0.y_A.dtype
+        z, f0 = jnp.int32(0), jnp.zeros((), dtype)
+        return _Lane(s0, jnp.zeros(keep, dtype), z, z, z, jnp.int32(_WARM), z, jnp.asarray(jnp.inf, dtype), f0, f0, z,
+                     f0, f0, plan.block, z, jnp.asarray(jnp.nan, dtype), plan.block, z, jnp.zeros((), bool))
+
+    def lane_step(c: _Lane, m, load, f, plan, j):
+        dtype = c.s.y_A.dtype
+        n = plan.steps_per_period
+        inv_n = 1.0 / n.astype(dtype)
+        dt = 1.0 / (f * n)
+        stroke = stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f)
+        h_over_m = [dt / mi for mi in mdl.inertias(m)]
+        live = c.phase != _DONE
+        s = step(m, c.s, load_N=load * _ramp(j.astype(dtype) * inv_n), drive=stack.drive_fraction(c.i * inv_n),
+                 stroke_m=stroke, dt=dt, dt_over_mass=h_over_m)
+        dd, dh = _flank_deltas(m, s)
+        gap = jnp.where(live, jnp.minimum(c.gap, jnp.minimum(dd, dh)), c.gap)
+        vmax = jnp.where(live, jnp.maximum(c.vmax, jnp.abs(output_position_speed(m, s))), c.vmax)
+        pe = c.i == n - 1  # this step ends a period
+        end = pe & live
+        buf = jnp.where(end & (jnp.arange(keep) == c.slot), output_position(m, s), c.buf)
+        slot = jnp.where(end, jnp.where(c.slot == keep - 1, 0, c.slot + 1), c.slot)
+
+        # the slow-variable blocks of the jump phase
+        jumping = c.phase == _JUMP
+        acc = c.acc + jnp.where(jumping, 0.5 * (s.ph_d - s.th_d + s.ph_h - s.th_h), 0.0)
+        block_done = jumping & pe & (c.in_phase == c.block - 1)
+        mean = acc / (c.block * n).astype(dtype)
+        third = block_done & (c.blk == 2)
+        jump, q, ok = extrapolated_jump(c.b0, c.b1, mean)
+        shift = jnp.where(third, jump, 0.0)
+        s = s._replace(ph_d=s.ph_d + shift, ph_h=s.ph_h + shift)
+        rounds = c.rounds + third.astype(jnp.int32)
+        ratio = jnp.where(third & ok, q, c.ratio)
+        ratio_block = jnp.where(third & ok, c.block, c.ratio_block)
+        too_slow = third & (q >= MAX_BLOCK_RATIO)
+        block = jnp.where(too_slow, jnp.minimum(2 * c.block, MAX_BLOCK_PERIODS), c.block)
+        # a round ends the jump phase when its jump was small, it could not extrapolate (and not
+        # because the blocks were too short), or the rounds are used up
+        stop = third & ((ok & (jnp.abs(jump) < plan.jump_tol_rad)) | (~ok & ~too_slow) | (rounds >= plan.max_rounds))
+        b0 = jnp.where(block_done & (c.blk == 0), mean, c.b0)
+        b1 = jnp.where(block_done & (c.blk == 1), mean, c.b1)
+        blk = jnp.where(block_done, jnp.where(c.blk == 2, 0, c.blk + 1), c.blk)
+        acc = jnp.where(block_done, 0.0, acc)
+
+        # phases advance at period ends
+        in_phase = jnp.where(pe, c.in_phase + 1, c.in_phase)
+        in_phase = jnp.where(block_done, 0, in_phase)
+        k = c.k + pe.astype(jnp.int32)
+        phase = c.phase
+        to_jump = pe & (phase == _WARM) & (in_phase >= plan.warm) & (plan.max_rounds > 0)
+        to_settle = (pe & (phase == _WARM) & (in_phase >= plan.warm) & (plan.max_rounds <= 0)) | stop
+        phase = jnp.where(to_jump, _JUMP, jnp.where(to_settle, _SETTLE, phase))
+        in_phase = jnp.where(to_jump | to_settle, 0, in_phase)
+        to_measure = pe & (phase == _SETTLE) & (in_phase >= plan.settle)
+        phase = jnp.where(to_measure, _MEASURE, phase)
+        in_phase = jnp.where(to_measure, 0, in_phase)
+        full = pe & (phase == _MEASURE) & (in_phase >= n_keep)
+        cap = pe & (k >= plan.max_periods) & ~full
+        phase = jnp.where((full | cap) & live, _DONE, phase)
+        capped = c.capped | (cap & live)
+        steps = c.steps + live.astype(jnp.int32)
+        i = jnp.where(pe, 0, c.i + 1)
+        return _Lane(s, buf, i, slot, k, phase, in_phase, gap, vmax, acc, blk, b0, b1, block, rounds, ratio,
+                     ratio_block, steps, capped)
+
+    lanes = jax.vmap(init)(models, plans)
+
+    def cond(carry):
+        j, c = carry
+        return jnp.any(c.phase != _DONE)
+
+    def body(carry):
+        j, c = carry
+        c = jax.vmap(lane_step, in_axes=(0, 0, 0, 0, 0, None))(c, models, load_N, frequency_Hz, plans, j)
+        return j + 1, c
+
+    _, c = jax.lax.while_loop(cond, body, (jnp.int32(0), lanes))
+    recorded = jnp.minimum(c.k, c.steps // plans.steps_per_period)
+    order = jnp.mod(c.slot[:, None] + jnp.arange(keep)[None, :], keep)  # oldest first
+    buf = jnp.take_along_axis(c.buf, order, axis=1)
+    return LaneRecord(PeriodRecord(buf, recorded, c.gap, c.vmax), c.steps, c.ratio, c.ratio_block, c.rounds,
+                      c.capped)

@@ -5,7 +5,9 @@ taken over the last ``n_measure`` whole periods; the run counts as steady when t
 the second half of that window differs from the first half's by less than ``steady_tol`` of the
 advance (with a floor of ``ADVANCE_FLOOR_M`` per period so that a stalled actuator, advancing by
 nothing, is steady too). A slow start-up oscillation (rotor on coupler, tens of hertz) is what this
-detects.
+detects. :mod:`jaxworm.engine` scales this ratio by the relaxation still to come after the window
+(from the run's measured slow-mode contraction), so that a run still drifting towards its steady
+speed is caught even when its drift over one window is small.
 """
 
 from __future__ import annotations

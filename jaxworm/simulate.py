@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import integrator, observables
+from . import engine, integrator, observables
 from .design import Design
 from .model import derive, direction_weight
 
@@ -36,17 +36,27 @@ class TimeStepTooLarge(ValueError):
 class RunConfig:
     """How each operating point is simulated.
 
-    ``dt_s`` is the largest step allowed (s); ``None`` takes ``integrator.SAFETY`` times the critical
-    step of the stiffest design in the batch. Each run first settles for ``settle_s`` seconds, then its
-    speed is measured over ``n_measure`` whole drive periods. The slowest part of the start-up is the
-    HUSM rotor lagging on its coupler (a first-order lag, dT/domega over k_c, ~0.1 s for the
-    prototype's slow-running motors): 0.4 s leaves under 1% of it at the prototype's operating points.
+    ``start`` is ``"steady"`` (default) or ``"rest"`` (see :mod:`jaxworm.engine`). A steady start
+    warms up for ``warm_periods`` periods, then extrapolates the slow coupler wind-up from rounds of
+    three blocks, each first ``block_taus`` rotor-coupler time constants long (whole periods, at
+    least one), until a jump is below ``jump_tol`` of the stall wind-up or ``max_rounds`` are made,
+    then settles ``settle_periods`` periods. A start from rest settles for ``settle_s`` seconds (or a
+    time from the design's rotor-coupler time constant, :class:`jaxworm.sweep.Settling`). Speed is
+    then measured over ``n_measure`` whole drive periods; a run whose speed would still move by more
+    than ``steady_tol`` (relative) is ``not_steady``. ``dt_s`` caps each run's step (s); ``None``
+    takes ``integrator.SAFETY`` times the run's own design's critical step.
     """
 
     settle_s: float = 0.4
     n_measure: int = 8
     steady_tol: float = 0.01
     dt_s: float | None = None
+    start: str = "steady"
+    warm_periods: int = 2
+    block_taus: float = 0.2
+    max_rounds: int = 5
+    jump_tol: float = 2e-3
+    settle_periods: int = 2
 
     def __post_init__(self):
         if self.n_measure < 2 or self.n_measure % 2:
@@ -55,6 +65,16 @@ class RunConfig:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
         if self.dt_s is not None and not self.dt_s > 0.0:
             raise ValueError(f"the time step must be positive, got {self.dt_s}")
+        if self.start not in ("steady", "rest"):
+            raise ValueError(f"unknown start {self.start!r}; use 'steady' or 'rest'")
+        if (self.warm_periods < 1 or not 0 <= self.max_rounds <= 12 or self.settle_periods < 0
+                or not self.block_taus > 0.0 or not self.jump_tol > 0.0):
+            raise ValueError("warm_periods >= 1, 0 <= max_rounds <= 12, settle_periods >= 0, block_taus > 0 "
+                             "and jump_tol > 0 are needed")
+
+    def static_part(self) -> RunConfig:
+        """The fields that shape the compiled kernel (the others are traced)."""
+        return dataclasses.replace(self, settle_s=0.0, steady_tol=0.0, dt_s=None)
 
     def n_steps(self, min_frequency_Hz: float, dt_s: float) -> int:
         """Steps for every run of a batch: settling plus the window at its lowest frequency.
@@ -133,10 +153,16 @@ def choose_time_step(designs: Design, push, config: RunConfig) -> float:
     return float(config.dt_s)
 
 
-def evaluate(designs: Design, push, load_N, frequency_Hz, config: RunConfig = RunConfig(), *,
+def evaluate_fixed(designs: Design, push, load_N, frequency_Hz, config: RunConfig = RunConfig(), *,
              chunk_size: int = 256, progress: Callable[[int, int], None] | None = None,
              min_frequency_Hz: float | None = None) -> dict:
-    """Simulate every operating point ``i`` = (designs[i], push[i], load_N[i], frequency_Hz[i]).
+    """Fixed-length runs from rest of every point ``i`` = (designs[i], push[i], load_N[i], frequency_Hz[i]).
+
+    Every run of the call takes the stiffest design's step and the same number of steps (settling
+    ``config.settle_s`` plus the window at the lowest frequency): the run that
+    :mod:`jaxworm.gradients` differentiates (a static ``lax.scan``, reverse-mode capable) and that
+    ``jaxworm validate`` replays in the SciPy reference. For results, use :func:`evaluate`, where
+    every point is its own run.
 
     Chunks hold ``chunk_size`` points (smaller batches a power of two), so a few compiled shapes
     serve every call. ``min_frequency_Hz`` sizes the run from a lower frequency than the batch's
@@ -186,6 +212,18 @@ def evaluate(designs: Design, push, load_N, frequency_Hz, config: RunConfig = Ru
     return out
 
 
+def evaluate(designs: Design, push, load_N, frequency_Hz, config: RunConfig = RunConfig(), *,
+             chunk_size: int = 128, progress: Callable[[int, int], None] | None = None, settling=None) -> dict:
+    """Simulate every operating point ``i`` = (designs[i], push[i], load_N[i], frequency_Hz[i]).
+
+    Each point is its own run (its design's step, its own plan in periods of its own frequency, a
+    steady start unless ``config.start == "rest"``): see :func:`jaxworm.engine.run_points`, which
+    this calls, for what comes back.
+    """
+    return engine.run_points(designs, push, load_N, frequency_Hz, config, settling=settling, batch=chunk_size,
+                             progress=progress)
+
+
 def operating_grid(design: Design, loads_N, frequencies_Hz, direction: str = "push",
                    config: RunConfig = RunConfig(), **kw) -> dict:
     """Every (load, frequency) pair for one design; arrays come back with shape (n_loads, n_freqs)."""
@@ -201,41 +239,17 @@ def operating_grid(design: Design, loads_N, frequencies_Hz, direction: str = "pu
 
 
 def _usable(speed, status):
-    ok = (status == observables.STATUS["ok"]) | (status == observables.STATUS["not_steady"])
-    return np.where(ok & np.isfinite(speed), speed, -np.inf)
+    return engine.usable(speed, status)
 
 
 def peak_over_frequency(designs: Design, push, load_N, frequencies_Hz=DEFAULT_FREQUENCIES_HZ,
-                        config: RunConfig = RunConfig(), *, refine_points: int = 5, **kw) -> dict:
+                        config: RunConfig = RunConfig(), *, refine_points: int = engine.DEFAULT_REFINE_POINTS,
+                        chunk_size: int = 128, progress=None, settling=None) -> dict:
     """Best drive frequency and its speed for each (design, direction, load) of a batch of ``n``.
 
-    A coarse run over ``frequencies_Hz`` for every point, then ``refine_points`` frequencies spanning
-    the grid cells either side of the coarse maximum. Returns arrays of shape (n,): the keys of
-    :func:`evaluate` at the best frequency plus ``best_frequency_Hz``.
+    The one peak search of :func:`jaxworm.engine.peak_over_frequency` on the grid ``frequencies_Hz``;
+    returns arrays of shape (n,): the keys of :func:`evaluate` at the best frequency plus
+    ``best_frequency_Hz``.
     """
-    load = np.atleast_1d(np.asarray(load_N, float))
-    push = np.broadcast_to(np.asarray(push, float), load.shape)
-    grid = np.sort(np.asarray(frequencies_Hz, float))
-    n, g = load.size, grid.size
-    rep = np.repeat(np.arange(n), g)
-    kw.setdefault("min_frequency_Hz", float(grid[0]))
-    coarse = evaluate(_take(designs, rep), push[rep], load[rep], np.tile(grid, n), config, **kw)
-    score = _usable(coarse["speed_m_per_s"], coarse["status"]).reshape(n, g)
-    best = np.argmax(score, axis=1)
-    lo = grid[np.maximum(best - 1, 0)]
-    hi = grid[np.minimum(best + 1, g - 1)]
-    fine = np.linspace(lo, hi, refine_points, axis=1) if refine_points > 0 else grid[best][:, None]
-    rep2 = np.repeat(np.arange(n), fine.shape[1])
-    refined = evaluate(_take(designs, rep2), push[rep2], load[rep2], fine.ravel(), config, **kw)
-    cand_speed = np.concatenate([score, _usable(refined["speed_m_per_s"], refined["status"]).reshape(n, -1)], 1)
-    cand_freq = np.concatenate([np.tile(grid, (n, 1)), fine], 1)
-    pick = np.argmax(cand_speed, axis=1)
-    out = {"best_frequency_Hz": cand_freq[np.arange(n), pick]}
-    for key in ("speed_m_per_s", "steadiness", "status", "mass_kg", "power_W", "power_density_W_per_kg"):
-        both = np.concatenate([coarse[key].reshape(n, g), refined[key].reshape(n, -1)], 1)
-        out[key] = both[np.arange(n), pick]
-    # where no frequency gave a usable run, report the status of the coarse maximum of raw speed
-    none = ~np.isfinite(cand_speed[np.arange(n), pick])
-    out["status"] = np.where(none, coarse["status"].reshape(n, g)[np.arange(n), best], out["status"]).astype(int)
-    out["load_N"] = load
-    return out
+    return engine.peak_over_frequency(designs, push, load_N, frequencies_Hz, config, refine_points=refine_points,
+                                      settling=settling, batch=chunk_size, progress=progress)

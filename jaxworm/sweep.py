@@ -2,17 +2,15 @@
 
 A sweep is a list of :class:`Case` (a set of design factors, :mod:`jaxworm.factors`) crossed with
 loads and a direction. Every point's speed is the peak over drive frequency, as in the paper
-(section 4): a coarse frequency grid, then ``refine_points`` frequencies inside the grid cells either
-side of the coarse maximum. Both stages run through :func:`evaluate_own_step`, the sweep's version of
-:func:`jaxworm.simulate.evaluate`: jit-compiled, vmap-ed over (design, load, frequency), with the
-same model, integrator and status codes.
+(section 4), found by the one peak search of :func:`jaxworm.engine.peak_over_frequency` (a coarse
+frequency grid, then ``refine_points`` frequencies inside the grid cells either side of the coarse
+maximum), with the same runs, start and status codes as every other command.
 
 How the work is laid out:
 
-* every run takes its own design's time step (``SAFETY`` times its critical step) and settling time
-  (:class:`Settling`), and measures over periods of its own frequency; the step count is traced, so
-  one compilation serves every chunk, whatever its designs, and a run's result depends on its own
-  design and operating point only;
+* every run is its own (its design's step, its own plan in periods of its own frequency: see
+  :mod:`jaxworm.engine`); the step count is traced, so one compilation serves every chunk, whatever
+  its designs, and a run's result depends on its own design and operating point only;
 * the points are ordered by their runs' cost and cut into chunks of ``chunk_points`` points; each
   chunk does its coarse grid and its refinement in kernel calls of exactly ``batch`` runs (best when
   ``chunk_points`` times the grid size and times ``refine_points`` are multiples of ``batch``: 64 x 6
@@ -35,18 +33,17 @@ import hashlib
 import math
 import time
 from collections.abc import Callable, Sequence
-from functools import partial
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import engine, integrator, observables
 from . import factors as fct
-from . import integrator, observables
 from .design import Design
 from .model import derive, direction_weight
-from .simulate import RunConfig, _usable
+from .simulate import RunConfig
 from .store import ChunkStore
 from .workers import WorkerPool, available_cores  # noqa: F401  (re-exported)
 
@@ -58,16 +55,16 @@ STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}
 #: a design is about as wide as a fixed fraction of its frequency; it spans the best frequencies of
 #: the designs in the paper's factor ranges (~60 Hz for a 2 x stator to ~250 Hz for a thin coupler
 #: wire; ~100..150 Hz for the prototype).
-DEFAULT_GRID_HZ = (50.0, 72.0, 103.0, 147.0, 210.0, 300.0)
+DEFAULT_GRID_HZ = engine.DEFAULT_GRID_HZ
 #: Frequencies added around the coarse maximum, one halfway into each neighbouring cell: the best
 #: frequency is found to within ~10 % and the peak speed to ~1 % (the peak is flat to first order).
-DEFAULT_REFINE_POINTS = 2
-#: Run settings of sweeps: at least 0.4 s of settling (the project's default; more for designs with
-#: a slow rotor-coupler lag, see :class:`Settling`) and speed over 4 whole periods (8 changes the
-#: prototype's peak speeds by < 1.5 %, benchmarks/bench_study.py --check).
+DEFAULT_REFINE_POINTS = engine.DEFAULT_REFINE_POINTS
+#: Run settings of sweeps: a steady start (:mod:`jaxworm.engine`; from rest: at least 0.4 s of
+#: settling, more for designs with a slow rotor-coupler lag, see :class:`Settling`) and speed over 4
+#: whole periods.
 SWEEP_CONFIG = RunConfig(settle_s=0.4, n_measure=4)
 #: Runs per kernel call; per core, 128..256 designs keep the state in cache (PERF_NOTES).
-DEFAULT_BATCH = 128
+DEFAULT_BATCH = engine.DEFAULT_BATCH
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,9 +150,9 @@ def _fingerprint(obj) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class Settling:
-    """Settling time of each design from its slowest start-up mode.
+    """Settling time of each design started from rest (``RunConfig.start == "rest"``).
 
-    A run starts with the motors at rest and the couplers wound to stall torque; the slowest part of
+    A run from rest starts with the motors at rest and the couplers wound to stall torque; the slowest part of
     its start-up is the rotor relaxing on its coupler, a first-order lag of time constant
     tau = (dT/domega) / k_c (the motor's torque-speed slope on the stall side over the coupler rate;
     0.084 s for the prototype). It grows as k_c falls (~ xi^-4 for the coupler wire) and as the
@@ -175,25 +172,21 @@ class Settling:
 DEFAULT_SETTLING = Settling()
 
 
-def coupler_time_constant(m):
-    """tau = (dT/domega) / k_c (s): the rotor-coupler lag on the motor's stall-side slope."""
-    slope = (m.stall_torque_Nm - m.rated_torque_Nm) / m.rated_speed_rad_per_s
-    return slope / m.k_coupler
+coupler_time_constant = engine.coupler_time_constant
+refine_frequencies = engine.refine_frequencies
 
 
 def settle_time(tau, settle_min, settling):
-    """Settling time (s) for rotor-coupler time constant(s) ``tau`` under the rule ``settling`` (a
-    :class:`Settling`, its three numbers, or None: ``settle_min`` for all), and whether it covers
+    """Settling time (s) of a start from rest for time constant(s) ``tau`` under the rule ``settling``
+    (a :class:`Settling`, its three numbers, or None: ``settle_min`` for all), and whether it covers
     ``flag_taus`` time constants."""
     if settling is None or isinstance(settling, Settling):
         settling = _settling_args(settling)
-    taus, max_s, flag_taus = settling
-    settle = jnp.clip(taus * tau, settle_min, jnp.maximum(max_s, settle_min))
-    return settle, settle >= flag_taus * tau
+    return engine.settle_time(tau, settle_min, settling)
 
 
 def _settle_s(m, settle_min, settling):
-    """Settling time (s) of model ``m`` and whether it covers ``flag_taus`` time constants."""
+    """Settling time (s) of model ``m`` from rest and whether it covers ``flag_taus`` time constants."""
     return settle_time(coupler_time_constant(m), settle_min, settling)
 
 
@@ -211,169 +204,25 @@ def _design_costs(designs, push):
     return jax.vmap(one)(designs, push)
 
 
-@partial(jax.jit, static_argnames=("n_measure",))
-def _own_step_kernel(designs, push, load, freq, steady_tol, settle_min, settling, measure_f, dt_cap, *,
-                     n_measure):
-    def prepare(d, w, f_hz):
-        m = derive(d, w)
-        crit = integrator.critical_time_step(m)
-        dt_max = jnp.minimum(integrator.SAFETY * crit, dt_cap)
-        settle, settled = _settle_s(m, settle_min, settling)
-        measure_s = (n_measure + 1.0) / jnp.minimum(f_hz, measure_f)
-        n_steps = jnp.ceil((settle + measure_s) / dt_max).astype(jnp.int32)
-        return m, crit, dt_max, settled, n_steps
-
-    m, crit, dt_max, settled, n_steps = jax.vmap(prepare)(designs, push, freq)
-    n_loop = jnp.max(n_steps)  # every lane steps to the longest run; each records its own length
-
-    def one(m, crit, dt_max, settled, n_steps, f_load, f_hz):
-        rec, _ = integrator.simulate(m, f_load, f_hz, dt_max, n_steps=n_loop, n_keep=n_measure,
-                                     record_steps=n_steps)
-        speed, steadiness = observables.steady_speed(rec, f_hz)
-        dt = 1.0 / (f_hz * integrator.steps_in_period(f_hz, dt_max))
-        code = observables.status_code(rec, steadiness, dt <= crit, steady_tol)
-        code = jnp.where(settled | (code != observables.STATUS["ok"]), code, observables.STATUS["not_steady"])
-        return speed, steadiness, code, m.total_mass_kg, n_steps
-
-    return jax.vmap(one)(m, crit, dt_max, settled, n_steps, load, freq)
-
-
 def evaluate_own_step(designs: Design, push, load_N, frequency_Hz, config: RunConfig = SWEEP_CONFIG, *,
-                      min_frequency_Hz: float | None = None, batch: int = DEFAULT_BATCH,
-                      settling: Settling | None = DEFAULT_SETTLING) -> dict:
-    """Like :func:`jaxworm.simulate.evaluate`, but every run takes its own design's time step.
-
-    Each run uses ``SAFETY`` times its own critical step (capped at ``config.dt_s`` if given) and
-    runs for its design's settling time (:class:`Settling`; ``settling=None``: ``config.settle_s``
-    for every design) plus ``n_measure + 1`` periods of its own frequency (with
-    ``min_frequency_Hz``: of that frequency, for every run, as ``evaluate`` does). A run's result
-    therefore depends on its own design and operating point only, not on the stiffest or slowest
-    design it happens to be batched with, and soft designs are not slowed down by stiff ones. The
-    step count is a traced value, so one compiled kernel (per ``batch`` size and ``n_measure``)
-    serves any settling rule, design, frequency and run length; every call runs in kernel calls of
-    exactly ``batch`` runs (the last one padded), spread over the local devices. Returns numpy arrays
-    as ``evaluate`` does, plus ``n_steps`` per run.
-    """
-    load = np.atleast_1d(np.asarray(load_N, float))
-    freq = np.atleast_1d(np.asarray(frequency_Hz, float))
-    push = np.atleast_1d(np.asarray(push, float))
-    n = load.shape[0]
-    if freq.shape != (n,) or push.shape != (n,):
-        raise ValueError("push, load_N and frequency_Hz must be flat arrays of one length")
-    if np.any(~np.isfinite(load)) or np.any(load < 0.0):
-        raise ValueError("loads must be finite and >= 0 N")
-    if np.any(~np.isfinite(freq)) or np.any(freq <= 0.0):
-        raise ValueError("frequencies must be finite and > 0 Hz")
-    measure_f = float("inf") if min_frequency_Hz is None else float(min_frequency_Hz)
-    dt_cap = float("inf") if config.dt_s is None else float(config.dt_s)
-    devices = jax.local_devices()
-    chunk = int(math.ceil(batch / len(devices)) * len(devices))
-    sharding = None
-    if len(devices) > 1:
-        mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
-        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
-    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps")
-    out = {k: np.empty(n) for k in keys}
-    for start in range(0, n, chunk):
-        idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad with repeats: one shape
-        args = (_take(designs, idx), push[idx], load[idx], freq[idx])
-        args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
-        res = _own_step_kernel(*args, config.steady_tol, config.settle_s, _settling_args(settling), measure_f,
-                               dt_cap, n_measure=config.n_measure)
-        take = min(chunk, n - start)
-        for key, val in zip(keys, res, strict=True):
-            out[key][start:start + take] = np.asarray(val)[:take]
-    out["status"] = out["status"].astype(int)
-    out["n_steps"] = out["n_steps"].astype(np.int64)
-    out["power_W"] = load * out["speed_m_per_s"]
-    out["power_density_W_per_kg"] = out["power_W"] / out["mass_kg"]
-    return out
-
-
-# --- the peak over frequency of one chunk ----------------------------------------------------------
-
-def refine_frequencies(grid, best_index, refine_points: int) -> np.ndarray:
-    """``refine_points`` new frequencies in the grid cells either side of each coarse maximum.
-
-    Shape (n, refine_points): ``refine_points // 2`` evenly inside each neighbouring cell (the rest
-    in the cell on the right); at an end of the grid all of them go into its one neighbouring cell.
-    None coincides with a grid point, so the refinement adds information at every point it runs.
-    """
-    grid = np.asarray(grid, float)
-    b = np.asarray(best_index)
-    g = grid.size
-    if refine_points <= 0 or g < 2:
-        return np.empty((b.size, 0))
-    left_n = refine_points // 2
-    right_n = refine_points - left_n
-    out = np.empty((b.size, refine_points))
-    for row, i in enumerate(b):
-        if i == 0:
-            lo, hi = grid[0], grid[1]
-            out[row] = lo + (hi - lo) * np.arange(1, refine_points + 1) / (refine_points + 1)
-        elif i == g - 1:
-            lo, hi = grid[-2], grid[-1]
-            out[row] = lo + (hi - lo) * np.arange(1, refine_points + 1) / (refine_points + 1)
-        else:
-            f = grid[i]
-            left = f - (f - grid[i - 1]) * np.arange(left_n, 0, -1) / (left_n + 1)
-            right = f + (grid[i + 1] - f) * np.arange(1, right_n + 1) / (right_n + 1)
-            out[row] = np.concatenate([left, right])
-    return out
+                      batch: int = DEFAULT_BATCH, settling: Settling | None = DEFAULT_SETTLING) -> dict:
+    """Every point as its own run: :func:`jaxworm.engine.run_points` with the sweep's defaults."""
+    return engine.run_points(designs, push, load_N, frequency_Hz, config, settling=settling, batch=batch)
 
 
 def peak_chunk(designs: Design, push, load_N, grid, config: RunConfig, *,
                refine_points: int = DEFAULT_REFINE_POINTS, batch: int = DEFAULT_BATCH,
                settling: Settling | None = DEFAULT_SETTLING) -> dict:
-    """Peak speed over frequency for ``n`` points (designs[i], push[i], load_N[i]).
+    """Peak speed over frequency for ``n`` points: :func:`jaxworm.engine.peak_over_frequency`.
 
-    Every run lasts its design's settling time plus ``n_measure + 1`` periods of its frequency, at
-    its own design's step (:func:`evaluate_own_step`). Returns arrays of shape (n,):
-    ``best_frequency_Hz``, ``speed_m_per_s``, ``mass_kg``, ``steadiness``, ``status`` and
-    ``steps`` (integration steps simulated for the point, all frequencies together).
+    Returns arrays of shape (n,): ``best_frequency_Hz``, ``speed_m_per_s``, ``mass_kg``,
+    ``steadiness``, ``status`` and ``steps`` (integration steps simulated for the point, all
+    frequencies together).
     """
-    grid = np.sort(np.asarray(grid, float))
-    load = np.asarray(load_N, float)
-    push = np.asarray(push, float)
-    n, g = load.size, grid.size
-    kw = dict(batch=batch, settling=settling)
-    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps")
-
-    def run(point, freq):
-        # runs in order of frequency: a kernel call lasts as long as its longest run, and a run
-        # measures over n_measure + 1 periods of its own frequency
-        order = np.argsort(freq, kind="stable")
-        res = evaluate_own_step(_take(designs, point[order]), push[point[order]], load[point[order]], freq[order],
-                                config, **kw)
-        back = np.empty_like(order)
-        back[order] = np.arange(order.size)
-        return {k: res[k][back] for k in keys}
-
-    coarse = run(np.repeat(np.arange(n), g), np.tile(grid, n))
-    score = _usable(coarse["speed_m_per_s"], coarse["status"]).reshape(n, g)
-    best = np.argmax(score, axis=1)
-    fine = refine_frequencies(grid, best, refine_points)
-    cand_speed, cand_freq = score, np.tile(grid, (n, 1))
-    cand = {k: coarse[k].reshape(n, g) for k in keys}
-    if fine.shape[1]:
-        refined = run(np.repeat(np.arange(n), fine.shape[1]), fine.ravel())
-        cand_speed = np.concatenate([score, _usable(refined["speed_m_per_s"], refined["status"]).reshape(n, -1)], 1)
-        cand_freq = np.concatenate([cand_freq, fine], 1)
-        cand = {k: np.concatenate([cand[k], refined[k].reshape(n, -1)], 1) for k in keys}
-    pick = np.argmax(cand_speed, axis=1)
-    rows = np.arange(n)
-    out = {"best_frequency_Hz": cand_freq[rows, pick]}
-    out.update({k: cand[k][rows, pick] for k in keys[:-1]})
-    out["steps"] = cand["n_steps"].sum(axis=1)
-    none = ~np.isfinite(cand_speed[rows, pick])
-    if np.any(none):
-        # no frequency gave a usable run: report the worst status seen and no speed
-        worst = cand["status"].max(axis=1)
-        out["status"] = np.where(none, worst, out["status"])
-        out["speed_m_per_s"] = np.where(none, np.nan, out["speed_m_per_s"])
-        out["best_frequency_Hz"] = np.where(none, np.nan, out["best_frequency_Hz"])
-    out["status"] = out["status"].astype(int)
-    return out
+    res = engine.peak_over_frequency(designs, push, load_N, grid, config, refine_points=refine_points,
+                                     settling=settling, batch=batch)
+    keys = ("best_frequency_Hz", "speed_m_per_s", "mass_kg", "steadiness", "status", "steps")
+    return {k: res[k] for k in keys}
 
 
 # --- the sweep -------------------------------------------------------------------------------------

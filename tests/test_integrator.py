@@ -1,12 +1,14 @@
 """Time-step convergence, determinism, step-size guard, status codes and compilation caching."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxworm
-from jaxworm import integrator, simulate
+from jaxworm import engine, integrator
 from jaxworm.simulate import RunConfig, TimeStepTooLarge, broadcast_design, evaluate
 
 
@@ -82,19 +84,26 @@ def test_bad_operating_points_are_refused(prototype, quick):
 def test_a_second_call_does_not_recompile(prototype, quick):
     designs = broadcast_design(prototype, 3)
     evaluate(designs, np.ones(3), [300.0, 500.0, 700.0], [100.0, 120.0, 140.0], quick)
-    before = simulate._kernel._cache_size()
-    # other loads and frequencies (same lowest frequency, so the same run length): no new compilation
-    evaluate(designs, np.ones(3), [400.0, 600.0, 800.0], [130.0, 100.0, 145.0], quick)
-    assert simulate._kernel._cache_size() == before
+    before = engine._kernel._cache_size()
+    # other loads, frequencies and run lengths: the run length is traced, no new compilation
+    evaluate(designs, np.ones(3), [400.0, 600.0, 800.0], [230.0, 60.0, 145.0], quick)
+    assert engine._kernel._cache_size() == before
 
 
-def test_vmap_batch_equals_single_runs(prototype, quick):
-    loads, freqs = np.array([300.0, 600.0]), np.array([110.0, 150.0])
-    batch = evaluate(broadcast_design(prototype, 2), np.ones(2), loads, freqs, quick)
-    for i in range(2):
-        one = evaluate(broadcast_design(prototype, 1), [1.0], loads[i:i + 1], freqs[i:i + 1], quick,
-                       min_frequency_Hz=float(freqs.min()))  # the same run length as the batch
-        assert one["speed_m_per_s"][0] == pytest.approx(batch["speed_m_per_s"][i], rel=1e-12)
+@pytest.mark.parametrize("start", ["steady", "rest"])
+def test_a_point_alone_equals_the_same_point_in_any_batch(prototype, quick, start):
+    # a lane runs its own plan in periods of its own frequency and stops recording at its own
+    # length, so neither the batch's lowest frequency nor its other designs change it
+    cfg = dataclasses.replace(quick, start=start)
+    loads, freqs = np.array([500.0, 300.0, 600.0]), np.array([135.0, 50.0, 290.0])
+    designs = broadcast_design(prototype, 3)
+    designs = designs.replace(stack_length_m=np.array([1.0, 1.4, 0.8]) * prototype.stack_length_m)
+    batch = evaluate(designs, np.ones(3), loads, freqs, cfg)
+    for i in range(3):
+        alone = jax.tree_util.tree_map(lambda x: x[i:i + 1], designs)
+        one = evaluate(alone, [1.0], loads[i:i + 1], freqs[i:i + 1], cfg)
+        assert one["speed_m_per_s"][0] == pytest.approx(batch["speed_m_per_s"][i], rel=1e-9)
+        assert one["n_steps"][0] == batch["n_steps"][i]
 
 
 def test_gradient_of_speed_matches_central_differences(prototype):

@@ -1,0 +1,86 @@
+"""The engine: the steady start against long runs from rest, the slow-mode extrapolation, honest status."""
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxworm
+from jaxworm import engine, integrator
+from jaxworm.simulate import RunConfig
+from jaxworm.sweep import Case, Settling, case_designs
+
+STEADY = RunConfig(n_measure=4)
+#: The reference: from rest, settled for 20 rotor-coupler time constants.
+LONG = Settling(taus=20.0, max_s=10.0, flag_taus=3.0)
+
+
+def test_extrapolation_recovers_the_limit_of_a_first_order_relaxation():
+    # block means of x(t) = L + A exp(-t / tau) over three blocks of length T, and the value at the
+    # end of the third block: the jump must land exactly on L
+    L, A, tau, T = 0.82, 0.6, 0.11, 0.015
+    t = np.linspace(0.0, 3 * T, 300001)
+    x = L + A * np.exp(-t / tau)
+    means = [x[(t >= k * T) & (t < (k + 1) * T)].mean() for k in range(3)]
+    jump, q, ok = integrator.extrapolated_jump(*map(jnp.asarray, means))
+    assert bool(ok)
+    assert float(q) == pytest.approx(np.exp(-T / tau), rel=1e-4)
+    assert x[-1] + float(jump) == pytest.approx(L, abs=1e-5 * A)
+
+
+@pytest.mark.parametrize("means", [(1.0, 0.5, 1.0), (1.0, 1.0, 1.0), (1.0, 1.1, 1.3), (0.0, 1.0, 1.99)])
+def test_extrapolation_refuses_what_is_not_a_contraction(means):
+    # oscillating, constant, growing or barely contracting block means: no jump
+    jump, _, ok = integrator.extrapolated_jump(*map(jnp.asarray, means))
+    assert not bool(ok) and float(jump) == 0.0
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    """A handful of designs and operating points: steady start beside a long run from rest."""
+    cases = [Case.of({}), Case.of({"stack_length": 1.4}), Case.of({"coupler_wire_diameter": 1.3}),
+             Case.of({"nut_diameter": 0.8})]
+    loads = [500.0, 300.0, 700.0, 500.0]
+    freqs = [135.0, 150.0, 90.0, 110.0]
+    designs = case_designs(cases)
+    w = np.ones(len(cases))
+    steady = engine.run_points(designs, w, loads, freqs, STEADY, batch=8)
+    rest = engine.run_points(designs, w, loads, freqs, dataclasses.replace(STEADY, start="rest", settle_s=0.0),
+                             settling=LONG, batch=8)
+    return steady, rest
+
+
+def test_steady_start_agrees_with_a_long_run_from_rest(comparison):
+    steady, rest = comparison
+    assert np.all(rest["status"] == 0)
+    ok = steady["status"] == 0
+    assert ok.sum() >= 3
+    np.testing.assert_allclose(steady["speed_m_per_s"][ok], rest["speed_m_per_s"][ok], rtol=3e-3)
+
+
+def test_steady_start_costs_a_fraction_of_the_long_run(comparison):
+    steady, rest = comparison
+    assert np.all(steady["n_steps"] < 0.2 * rest["n_steps"])
+
+
+def test_an_unsettled_run_is_not_reported_ok(prototype):
+    # from rest with 30 ms of settling the prototype is still far from its steady speed: the
+    # convergence measure (drift of the window times the relaxation still to come) must say so
+    short = dataclasses.replace(STEADY, start="rest", settle_s=0.03)
+    res = engine.run_points(case_designs([Case.of({})]), [1.0], [500.0], [135.0], short)
+    ref = engine.run_points(case_designs([Case.of({})]), [1.0], [500.0], [135.0],
+                            dataclasses.replace(short, settle_s=0.0), settling=LONG)
+    error = abs(res["speed_m_per_s"][0] / ref["speed_m_per_s"][0] - 1.0)
+    assert error > 0.01  # the premise: the short run is off
+    assert jaxworm.STATUS_NAMES[res["status"][0]] == "not_steady"
+    assert res["steadiness"][0] > 0.3 * error
+
+
+def test_every_lane_records_its_own_plan(prototype):
+    res = engine.run_points(case_designs([Case.of({})] * 3), np.ones(3), [500.0] * 3, [50.0, 135.0, 300.0], STEADY)
+    m = jaxworm.derive(prototype, 1.0)
+    dt = float(integrator.default_time_step(m))
+    for f, steps in zip([50.0, 135.0, 300.0], res["n_steps"]):
+        n = integrator.steps_per_period(f, dt)
+        assert steps % n == 0  # whole periods of its own frequency
