@@ -561,7 +561,8 @@ def run_budget(cases, loads_N, direction: str, grid, refine_points: int, config,
     if config.dt_s is not None:
         dt = np.minimum(dt, config.dt_s)
     f_mid = float(grid[len(grid) // 2])
-    per_run = [(settle + (config.n_measure + 1.0) / f) / dt for f in grid] + [(settle + (config.n_measure + 1.0) / f_mid) / dt] * refine_points
+    freqs = list(grid) + [f_mid] * refine_points
+    per_run = [(settle + (config.n_measure + 1.0) / f) / dt for f in freqs]
     steps_per_point = np.sum(per_run, axis=0)
     feasible_share = float(ok.mean()) if ok.size else 0.0
     mean_steps = float(np.mean(steps_per_point[ok])) if ok.any() else 0.0

@@ -126,6 +126,9 @@ def _warn_geometry(specs) -> None:
 def cmd_sweep(args) -> int:
     from jaxworm import sweep as sw
     from jaxworm.plotting_sweep import sweep_figure
+    from jaxworm.sweep_spec import GridSpec
+
+    from .explore import sweep_grid, sweep_provenance
 
     spec = _load_spec(args.spec)
     config = _config(args, spec.run_config(sw.SWEEP_CONFIG))
@@ -134,6 +137,9 @@ def cmd_sweep(args) -> int:
     store = args.out.with_name(args.out.name + ".parts")
     if args.fresh and store.exists():
         sw.ChunkStore(store, "", 0).remove()
+    if isinstance(spec, GridSpec):  # several factors: one row per design and load (jaxworm.cli.explore)
+        return sweep_grid(args, spec, config=config, grid=grid, refine=refine, store=store, workers=_workers(args),
+                          settling=_settling(args, spec.settling()))
     _warn_geometry([spec])
     t0 = time.perf_counter()
     res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
@@ -141,7 +147,13 @@ def cmd_sweep(args) -> int:
                        progress=Progress(f"sweep {spec.name}"), settling=_settling(args, spec.settling()))
     wall = time.perf_counter() - t0
     rows = res.rows()
-    write_csv(rows, args.out)
+    if args.out.suffix.lower() == ".parquet":  # with its provenance under the metadata key "jaxworm"
+        from jaxworm.tables import write_table
+
+        write_table(_frame(rows), args.out, sweep_provenance(spec, config=config, grid=grid, refine=refine,
+                    settling=_settling(args, spec.settling()), workers=_workers(args), chunk_points=args.chunk_points))
+    else:
+        write_csv(rows, args.out)
     if not args.no_plot:
         sweep_figure(_frame(rows), args.out.with_suffix(".png"), title=spec.title)
     _report(res, wall, args.out)
@@ -327,7 +339,8 @@ def register(sub) -> None:
                        "run the same command again after an interruption to resume.")
     p.add_argument("spec", type=_spec_path, metavar="SPEC", help="sweep definition: a TOML file, or the name of a "
                    "shipped one (fig11 .. fig15, grid9)")
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV to write")
+    p.add_argument("--out", type=output_path, required=True, metavar="F.csv",
+                   help="table to write: .csv, or .parquet (with provenance in its metadata)")
     p.add_argument("--no-plot", action="store_true", help="write the CSV only")
     _add_run_options(p)
     p.set_defaults(func=cmd_sweep)

@@ -1,0 +1,143 @@
+"""``jaxworm grid-report`` and ``jaxworm explore``, and the multi-factor branch of ``jaxworm sweep``.
+
+``sweep`` hands a multi-factor spec (:class:`jaxworm.sweep_spec.GridSpec`) to :func:`sweep_grid`,
+which prints the run's budget before it starts and writes one row per design and load (Parquet or
+CSV, with provenance). ``grid-report`` analyses such a table (:mod:`jaxworm.grid_report`);
+``explore`` writes a self-contained HTML page to browse any result table (:mod:`jaxworm.explorer`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+from ._common import Progress, UsageError, output_path
+
+
+def sweep_provenance(spec, *, config, grid, refine, settling, workers, chunk_points) -> dict:
+    """The provenance of a sweep's table: every setting of the run and the full spec."""
+    from jaxworm.tables import provenance
+
+    settings = {
+        "run_config": dataclasses.asdict(config),
+        "settling": None if settling is None else dataclasses.asdict(settling),
+        "frequency_grid_Hz": list(map(float, grid)),
+        "refine_points": int(refine),
+        "direction": spec.direction,
+        "loads_N": list(spec.loads_N),
+        "workers": int(workers),
+        "chunk_points": int(chunk_points),
+    }
+    spec_data = spec.to_dict() if hasattr(spec, "to_dict") else dataclasses.asdict(spec)
+    return provenance(settings, spec_data, seed=getattr(spec, "seed", None))
+
+
+def sweep_grid(args, spec, *, config, grid, refine, store, workers, settling) -> int:
+    """Run a multi-factor spec through :func:`jaxworm.sweep.run_sweep` and write its table."""
+    from jaxworm import sweep as sw
+    from jaxworm.sweep_spec import describe_budget, run_budget
+    from jaxworm.tables import TABLE_SUFFIXES, write_table
+
+    if args.out.suffix.lower() not in TABLE_SUFFIXES:
+        raise UsageError(f"--out {args.out}: a grid is written as .parquet or .csv")
+    cases = spec.cases()
+    budget = run_budget(cases, spec.loads_N, spec.direction, grid, refine, config, settling,
+                        chunk_points=args.chunk_points)
+    print(f"sweep {spec.name} ({spec.kind}): {describe_budget(budget)}", flush=True)
+    t0 = time.perf_counter()
+    res = sw.run_sweep(cases, spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
+                       chunk_points=args.chunk_points, workers=workers, store=store,
+                       progress=Progress(f"sweep {spec.name}"), settling=settling)
+    wall = time.perf_counter() - t0
+    frame = spec.frame(res)
+    meta = sweep_provenance(spec, config=config, grid=grid, refine=refine, settling=settling, workers=workers,
+                            chunk_points=args.chunk_points)
+    meta["run"] = {k: v for k, v in res.info.items() if k != "chunk_seconds"}
+    meta["budget"] = budget
+    write_table(frame, args.out, meta)
+    counts = frame["status"].value_counts().to_dict()
+    shown = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+    info = res.info
+    resumed = f", {info['chunks_resumed']} chunks resumed" if info["chunks_resumed"] else ""
+    print(f"wrote {args.out}: {len(frame)} rows ({shown}); {info['points']} points in {info['n_chunks']} chunks"
+          f"{resumed}; wall time {wall:.1f} s, {info['workers']} worker(s)")
+    return 0
+
+
+def cmd_grid_report(args) -> int:
+    from jaxworm import grid_report as gr
+
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create folder {args.out}: {exc.strerror}") from None
+    report = gr.grid_report(args.results, args.out, optimum=args.optimum, top=args.top,
+                            threshold=args.threshold)
+    print(report.summary())
+    return 0
+
+
+def cmd_explore(args) -> int:
+    from jaxworm import explorer
+
+    page = explorer.write_explorer(args.results, args.out, title=args.title)
+    print(f"wrote {page.path}: {page.n_designs} designs x {len(page.loads)} load(s), axes "
+          f"{', '.join(page.axes)}")
+    return 0
+
+
+def _existing(text: str) -> Path:
+    import argparse
+
+    path = Path(text)
+    if not path.exists():
+        raise argparse.ArgumentTypeError(f"no such file: {text}")
+    return path
+
+
+def _folder(text: str) -> Path:
+    return Path(text)
+
+
+def _fraction(text: str) -> float:
+    import argparse
+
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < x < 1.0:
+        raise argparse.ArgumentTypeError(f"must lie between 0 and 1, got {text!r}")
+    return x
+
+
+def register(sub) -> None:
+    from ._common import positive_int
+
+    p = sub.add_parser("grid-report", help="main effects, interactions and best designs of a multi-factor grid",
+                       description="Analyse the table of a multi-factor sweep (jaxworm sweep grid9 --out "
+                       "F.parquet): main effects of every factor on power density per load, the two-factor "
+                       "interaction table, the best designs per load and per tube material, and the grid's best "
+                       "at 500 N beside the gradient optimum of jaxworm optimize. Writes CSVs, figures "
+                       "(main_effects.png, interactions.png) and report.md to DIR.")
+    p.add_argument("results", type=_existing, metavar="RESULTS", help="grid table (.parquet or .csv)")
+    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the report")
+    p.add_argument("--optimum", type=_existing, default=None, metavar="F.json",
+                   help="result of jaxworm optimize to compare with (default: results/optimize/optimize_500N.json "
+                   "if it exists)")
+    p.add_argument("--top", type=positive_int, default=10, metavar="K", help="best designs listed per load (10)")
+    p.add_argument("--threshold", type=_fraction, default=0.05, metavar="X",
+                   help="a pair does not add when its interaction holds more than this share of the pair's "
+                   "variance (default 0.05)")
+    p.set_defaults(func=cmd_grid_report)
+
+    p = sub.add_parser("explore", help="a self-contained HTML page to explore a result table",
+                       description="Write one HTML file (no network needed to open it) with a parallel-"
+                       "coordinates view of every design coloured by power density, brushing on any axis, a "
+                       "load selector, a table of the selected designs and the prototype marked. Reads the "
+                       "tables of sweep (one- or multi-factor, .csv or .parquet) and sensitivity's samples.csv.")
+    p.add_argument("results", type=_existing, metavar="RESULTS", help="result table (.parquet or .csv)")
+    p.add_argument("--out", type=output_path, required=True, metavar="F.html", help="page to write")
+    p.add_argument("--title", default=None, help="page title (default: from the table)")
+    p.set_defaults(func=cmd_explore)
