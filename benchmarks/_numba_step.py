@@ -379,7 +379,7 @@ def _jaxworm_runs(models, load, freq, dt_max, s0, n_steps, *, n_keep):
 
 
 def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000, checkpoints: int = 3,
-                    n_keep: int = 2, parallel: bool = False) -> dict:
+                    n_keep: int = 2, parallel: bool = False, batch: Batch | None = None) -> dict:
     """Worst relative difference between the port and jaxworm's ``simulate`` over ``n_steps`` steps.
 
     Both run from jaxworm's initial state to ``checkpoints`` evenly spaced step counts (the last one
@@ -387,9 +387,11 @@ def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000,
     variable reaches at the checkpoints in that run (a variable passing through zero would otherwise
     make any rounding look large); the kept positions relative to the screw position's scale, the
     flank sentinel to the same scale, the speed sentinel relative to itself, period counts exactly.
-    Returns ``{"worst": float, "worst_variable": str, "per_variable": {name: float}, "periods_equal": bool}``.
+    ``batch`` (from :func:`prepare` of the same designs) is reused instead of derived again; the port
+    runs on its ``params``, jaxworm on its ``models``. Returns ``{"worst": float, "worst_variable":
+    str, "per_variable": {name: float}, "periods_equal": bool, ...}``.
     """
-    batch = prepare(designs, push)
+    batch = prepare(designs, push) if batch is None else batch
     b = batch.params.push.shape[0]
     load = np.broadcast_to(np.asarray(load_N, np.float64), (b,))
     freq = np.broadcast_to(np.asarray(frequency_Hz, np.float64), (b,))
