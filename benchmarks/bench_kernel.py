@@ -92,11 +92,9 @@ def _worker(core, commands, results, barrier) -> None:
             scenario, batch, settle_s, repeats, together = cmd
             args = _inputs(scenario, batch)
             t0 = time.perf_counter()
-            jaxworm_kernel(*args, 0.0, batch)  # compile (the settling time is traced: same kernel)
+            # compile, and warm: the settling time is traced, so a run without settling uses the same kernel
+            jaxworm_kernel(*args, 0.0, batch)
             compile_s = time.perf_counter() - t0
-            if together:
-                barrier.wait(timeout=600)
-            jaxworm_kernel(*args, settle_s, batch)  # one untimed run of the timed length
             times, cpus, steps = [], [], None
             for _ in range(repeats):
                 if together:
