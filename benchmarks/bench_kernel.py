@@ -383,6 +383,12 @@ def _write_report(path: Path, summary: dict, table: str, agree: dict, argv) -> N
         f"{summary['jaxworm_one_core_steps_per_s']:.3g}, numba {summary['numba_one_core_steps_per_s']:.3g} "
         f"(ratio {summary['ratio_one_core']:.2f}).",
     ]
+    busy = max(summary["load_average"]["start"], summary["load_average"]["end"])
+    if busy > 0.5:
+        lines += ["", f"Other processes were running (load average up to {busy:.2f} on {info['cores']} cores): "
+                  "every figure is below what quiet cores give, and the two engines were timed one after the "
+                  "other, so their ratio carries the change of load between them; steps per CPU-second are "
+                  "the steadier comparison."]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
 
