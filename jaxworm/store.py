@@ -39,6 +39,14 @@ class ChunkStore:
             os.replace(tmp, manifest)
         self.resumed = sorted(self.done())
 
+    @classmethod
+    def attach(cls, folder: str | Path, fingerprint: str, n_chunks: int) -> ChunkStore:
+        """The store of a run that another process opened (a sweep's worker): reads and writes chunks,
+        never clears the folder or takes the run's lock."""
+        self = cls.__new__(cls)
+        self.folder, self.fingerprint, self.n_chunks, self.resumed = Path(folder), fingerprint, n_chunks, []
+        return self
+
     def _path(self, i: int) -> Path:
         return self.folder / f"chunk_{i:05d}.npz"
 

@@ -48,7 +48,7 @@ from .design import Design
 from .model import derive, direction_weight
 from .simulate import RunConfig, _usable
 from .store import ChunkStore
-from .workers import WorkerPool, available_cores  # noqa: F401  (re-exported)
+from .workers import ChunkPlan, WorkerPool, available_cores  # noqa: F401  (re-exported)
 
 #: Status names of a sweep row: the simulation's codes plus ``infeasible`` (never simulated).
 STATUS_NAMES = observables.STATUS_NAMES + ("infeasible",)
@@ -436,10 +436,15 @@ def run_sweep(cases: Sequence[Case], loads_N, direction: str = "push", *, grid=D
               base: Design | None = None, chunk_points: int = 64, batch: int = DEFAULT_BATCH,
               workers: int = 1, store: str | Path | None = None, keep_store: bool = False,
               progress: Callable[[int, int], None] | None = None,
-              stop_after: int | None = None, settling: Settling | None = DEFAULT_SETTLING) -> SweepResult:
+              stop_after: int | None = None, settling: Settling | None = DEFAULT_SETTLING,
+              executor=None) -> SweepResult:
     """Peak speed over frequency of every (case, load) point; see the module docstring.
 
-    ``workers`` > 1 runs chunks in that many pinned processes; 1 runs them here. ``store`` (a folder)
+    ``executor`` says where chunks run (:mod:`jaxworm.executors`): "local" (the default: ``workers``
+    > 1 runs chunks in that many pinned processes, 1 runs them here), "dask" (a ``LocalCluster`` of
+    ``workers`` processes), an :class:`~jaxworm.executors.ExecutorSpec` (a Dask scheduler's
+    address), or an executor already started (left open). On GPU workers the kernel batch grows to
+    the GPU's (:data:`jaxworm.workers.KERNEL_BATCH`) and chunks to at least one batch. ``store`` (a folder)
     keeps finished chunks so that a killed sweep resumes; it is removed when the sweep completes
     unless ``keep_store``. ``stop_after`` stops (raising ``KeyboardInterrupt``) once that many chunks
     have been computed in this call, as an interruption would.
@@ -463,14 +468,19 @@ def run_sweep(cases: Sequence[Case], loads_N, direction: str = "push", *, grid=D
         if problems:
             raise ValueError(f"{case.label}={case.value}: " + "; ".join(problems))
 
-    pool = None
-    if workers > 1:  # start the workers first: they import jax and compile while we prepare
-        pool = WorkerPool(workers, warm=(config.n_measure, batch, w, settling))
+    from .executors import make_executor
+    from .workers import KERNEL_BATCH
+
+    # start the workers first: they import jax and compile while we prepare
+    pool, owned = make_executor(executor, workers, warm=(config.n_measure, batch, w))
     try:
+        if pool.platform == "gpu":
+            batch = max(batch, KERNEL_BATCH["gpu"])
+            chunk_points = max(chunk_points, -(-batch // max(grid.size, refine_points)))
         return _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_points, batch, pool,
                     store, keep_store, progress, stop_after, t_start, settling)
     finally:
-        if pool is not None:
+        if owned:
             pool.close()
 
 
@@ -515,17 +525,10 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
         "settling": None if settling is None else dataclasses.asdict(settling),
     })
 
-    def chunk_idx(i):
-        idx = run_idx[i * chunk_points:(i + 1) * chunk_points]
-        return np.concatenate([idx, np.full(chunk_points - idx.size, idx[-1])])  # pad: one shape
-
-    def task(i):
-        idx = chunk_idx(i)
-        return {
-            "index": i, "designs": _design_leaves(_take(designs, pd_design[idx])), "push": np.full(idx.size, w),
-            "load": pd_load[idx], "grid": grid, "config": dataclasses.asdict(config),
-            "refine_points": refine_points, "batch": batch, "settling": settling,
-        }
+    # what every worker needs to compute any chunk (points in run order, padded per chunk)
+    plan = ChunkPlan(designs=_design_leaves(designs), point_design=pd_design[run_idx], point_load_N=pd_load[run_idx],
+                     push=float(w), grid_Hz=grid, config=dataclasses.asdict(config), refine_points=refine_points,
+                     batch=batch, settling=settling, chunk_points=chunk_points, n_chunks=n_chunks, fingerprint=fp)
 
     chunk_store = ChunkStore(store, fp, n_chunks) if store is not None else None
     results: dict[int, dict] = {}
@@ -537,15 +540,17 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
     chunk_seconds = []
     steps_done = 0
 
-    def finish(i, res, secs):
+    chunk_workers: dict[int, str] = {}
+
+    def finish(out):
         nonlocal computed, steps_done
-        res = {k: np.asarray(v) for k, v in res.items()}
-        if chunk_store is not None:
-            chunk_store.save(i, res)
-        results[i] = res
-        computed += 1
-        steps_done += int(np.sum(res["steps"][:min(chunk_points, run_idx.size - i * chunk_points)]))
-        chunk_seconds.append(secs)
+        i, res, secs = out.index, out.result, out.seconds
+        results[i] = res  # the worker has written it into the store
+        chunk_workers[i] = out.worker
+        if out.computed:  # not found in the store by its worker
+            computed += 1
+            steps_done += int(np.sum(res["steps"][:min(chunk_points, run_idx.size - i * chunk_points)]))
+            chunk_seconds.append(secs)
         if progress is not None:
             progress(len(results), n_chunks)
         if stop_after is not None and computed >= stop_after and len(results) < n_chunks:
@@ -554,16 +559,9 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
     if progress is not None and n_chunks:
         progress(len(results), n_chunks)
     t_compute = time.perf_counter()
-    if todo and pool is not None:
-        for i, res, secs in pool.imap(task(i) for i in todo):
-            finish(i, res, secs)
-    else:
-        for i in todo:
-            t0 = time.perf_counter()
-            t = task(i)
-            res = peak_chunk(Design(**t["designs"]), t["push"], t["load"], grid, config,
-                             refine_points=refine_points, batch=batch, settling=settling)
-            finish(i, res, time.perf_counter() - t0)
+    if todo:
+        for out in pool.run(plan, todo, chunk_store):
+            finish(out)
     t_end = time.perf_counter()
 
     n_pts = nd * nl
@@ -583,7 +581,7 @@ def _run(cases, loads, direction, w, grid, refine_points, config, base, chunk_po
     sel = (np.asarray(case_to_design)[:, None] * nl + np.arange(nl)[None, :]).ravel()
     info = {
         "n_chunks": n_chunks, "chunks_resumed": len(results) - computed, "chunks_computed": computed,
-        "workers": pool.size if (pool is not None and todo) else 1, "points": int(run_idx.size),
+        "workers": pool.size if todo else 1, "points": int(run_idx.size), "chunk_workers": chunk_workers,
         "designs": int(nd), "feasible_designs": int(feas.size),
         "runs_per_point": int(grid.size + refine_points), "simulated_steps": steps_done,
         "min_dt_s": float(integrator.SAFETY * np.nanmin(crit)) if feas.size else float("nan"),

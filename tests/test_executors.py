@@ -1,0 +1,271 @@
+"""Where chunks run: the local pool (a killed worker, a killed parent), a Dask cluster (same rows,
+a killed worker, no recomputation of a finished chunk) and the choice of workers on GPU machines."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from jaxworm import executors as ex
+from jaxworm import sweep as sw
+from jaxworm import workers as wk
+from jaxworm.simulate import RunConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Runs long enough (~0.5 s simulated each) that a kill lands while a chunk is computing.
+RUN = RunConfig(settle_s=0.2, n_measure=40)
+GRID = (120.0, 180.0)
+CASES = sw.one_factor_cases("stack_length", [0.9, 1.1])
+
+
+def sweep(cases=CASES, loads=(500.0,), **kw):
+    kw.setdefault("chunk_points", 1)
+    kw.setdefault("batch", 4)
+    return sw.run_sweep(cases, list(loads), grid=GRID, refine_points=2, config=RUN, settling=None, **kw)
+
+
+def _key(rows):
+    return [tuple((k, "nan" if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items()) for r in rows]
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """The same small sweep run chunk by chunk in this process."""
+    return sweep()
+
+
+class Recorder:
+    """An executor that runs chunks here and keeps the plan it was given."""
+
+    size = 1
+
+    def __init__(self, platform="cpu", compute=True):
+        self.platform, self.compute, self.plans = platform, compute, []
+
+    def run(self, plan, todo, store=None):
+        self.plans.append(plan)
+        if not self.compute:
+            raise LookupError("planned only")
+        return wk.run_serial(plan, todo, store)
+
+    def close(self):
+        pass
+
+
+# --- choosing workers ------------------------------------------------------------------------------
+
+def test_one_worker_per_gpu_from_a_fake_device_list():
+    slots = wk.worker_slots(cores=list(range(8)), gpus=["0", "1"])
+    assert [s.platform for s in slots] == ["gpu", "gpu"]
+    assert [dict(s.env)["CUDA_VISIBLE_DEVICES"] for s in slots] == ["0", "1"]
+    assert all(dict(s.env)["XLA_PYTHON_CLIENT_PREALLOCATE"] == "false" for s in slots)
+    assert sorted(c for s in slots for c in s.cores) == list(range(8))  # host cores shared out
+    assert not set(slots[0].cores) & set(slots[1].cores)
+    assert slots[0].batch > 50 * wk.worker_slots(cores=[0], gpus=[])[0].batch
+    assert len(wk.worker_slots(1, cores=list(range(8)), gpus=["3", "5"])) == 1
+
+
+def test_one_pinned_worker_per_core_without_gpus():
+    slots = wk.worker_slots(cores=[2, 5], gpus=[])
+    assert [(s.platform, s.cores) for s in slots] == [("cpu", (2,)), ("cpu", (5,))]
+    assert len(wk.worker_slots(7, cores=[2, 5], gpus=[])) == 2  # never more than the cores
+    assert wk.worker_slots(cores=[4], gpus=[])[0].cores == ()  # one core: nothing to pin
+    with pytest.raises(ValueError):
+        wk.worker_slots(0, cores=[0], gpus=[])
+
+
+def test_gpus_are_read_from_cuda_visible_devices(monkeypatch):
+    monkeypatch.setattr(wk.importlib.util, "find_spec", lambda name: object())  # as if jax had CUDA
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "2,3")
+    assert wk.detect_gpus() == ["2", "3"]
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "-1")
+    assert wk.detect_gpus() == []
+    monkeypatch.setattr(wk.importlib.util, "find_spec", lambda name: None)  # a CPU-only jax
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "0")
+    assert wk.detect_gpus() == []
+
+
+def test_gpu_workers_get_larger_kernel_batches():
+    cases = sw.one_factor_cases("stack_length", [0.8, 0.9, 1.0, 1.1, 1.2])
+    plans = {}
+    for kind in ("cpu", "gpu"):
+        rec = Recorder(kind, compute=False)
+        with pytest.raises(LookupError):
+            sw.run_sweep(cases, np.arange(100.0, 1000.0, 100.0), config=RUN, executor=rec)
+        plans[kind] = rec.plans[0]
+    assert plans["gpu"].batch > plans["cpu"].batch
+    assert plans["gpu"].chunk_points >= plans["cpu"].chunk_points
+
+
+def test_executor_options():
+    import argparse
+
+    p = argparse.ArgumentParser()
+    ex.add_executor_options(p)
+    assert ex.executor_from_args(p.parse_args([])) == ex.ExecutorSpec("local")
+    assert ex.executor_from_args(p.parse_args(["--scheduler", "tcp://h:8786"])) == ex.ExecutorSpec("dask", "tcp://h:8786")
+    with pytest.raises(ValueError, match="--scheduler needs"):
+        ex.executor_from_args(p.parse_args(["--executor", "local", "--scheduler", "tcp://h:8786"]))
+    with pytest.raises(SystemExit):
+        p.parse_args(["--executor", "mpi"])
+
+
+# --- chunks as pure tasks --------------------------------------------------------------------------
+
+def test_a_finished_chunk_is_not_computed_again(tmp_path, reference, monkeypatch):
+    rec = Recorder()
+    store = tmp_path / "parts"
+    res = sweep(executor=rec, store=store, keep_store=True)
+    assert _key(res.rows()) == _key(reference.rows())
+    plan = rec.plans[0]
+    first = wk.compute_chunk(plan.only(0), 0, store)
+
+    def refuse(*a, **k):
+        raise AssertionError("computed again")
+
+    monkeypatch.setattr(sw, "peak_chunk", refuse)
+    again = wk.compute_chunk(plan, 0, store)
+    assert not first.computed and not again.computed
+    assert all(np.array_equal(first.result[k], again.result[k], equal_nan=True) for k in first.result)
+    for i in range(plan.n_chunks):  # a chunk's own plan gives the same inputs as the whole plan
+        a, b = plan.chunk_inputs(i), plan.only(i).chunk_inputs(i)
+        la, lb = jax.tree_util.tree_leaves(a[0]), jax.tree_util.tree_leaves(b[0])
+        assert len(la) == len(lb) and all(np.array_equal(x, y) for x, y in zip(la, lb))
+        assert np.array_equal(a[2], b[2])
+
+
+# --- the local pool --------------------------------------------------------------------------------
+
+def _kill_when_computing(pool, store, killed, deadline_s=240.0):
+    """SIGKILL the first worker seen computing a chunk that is not yet in the store."""
+    end = time.time() + deadline_s
+    while time.time() < end and not killed:
+        done = {int(f.stem.split("_")[1]) for f in store.glob("chunk_*.npz")}
+        for pid, chunk in pool.in_flight().items():
+            if chunk not in done and done:
+                os.kill(pid, signal.SIGKILL)
+                killed.update(pid=pid, chunk=chunk, at=time.time())
+                return
+        time.sleep(0.01)
+
+
+def test_killed_pool_worker_fails_loudly_and_the_rerun_resumes(tmp_path):
+    cases = sw.one_factor_cases("stack_length", [0.85, 0.95, 1.05, 1.15])
+    reference = sweep(cases)
+    store = tmp_path / "parts"
+    killed: dict = {}
+    with wk.WorkerPool(2) as pool:
+        killer = threading.Thread(target=_kill_when_computing, args=(pool, store, killed), daemon=True)
+        killer.start()
+        with pytest.raises(wk.WorkerLost) as err:
+            sweep(cases, executor=pool, store=store)
+        raised = time.time()
+        killer.join()
+    assert killed, "no worker was seen computing"
+    assert raised - killed["at"] < 10.0
+    message = str(err.value)
+    assert "died" in message and "resume" in message
+    named = message.split("chunk(s) ")[1].split(" of ")[0].split(", ")
+    assert str(killed["chunk"]) in named
+    kept = len(list(store.glob("chunk_*.npz")))
+    assert kept >= 1
+    res = sweep(cases, store=store, workers=2)
+    assert res.info["chunks_resumed"] >= kept
+    assert _key(res.rows()) == _key(reference.rows())
+
+
+def test_pool_workers_exit_when_their_parent_dies(tmp_path):
+    script = textwrap.dedent("""
+        import sys, time
+        from jaxworm.workers import WorkerPool
+        pool = WorkerPool(2)
+        print(" ".join(map(str, pool.wait_ready())), flush=True)
+        time.sleep(600)
+    """)
+    parent = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in parent.stdout.readline().split()]
+        assert len(pids) == 2 and all(_alive(p) for p in pids)
+        parent.kill()
+        parent.wait()
+        end = time.time() + 10
+        while time.time() < end and any(_alive(p) for p in pids):
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in pids), "orphaned workers still running"
+    finally:
+        parent.kill()
+
+
+def _alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+# --- a Dask cluster --------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def dask_pool():
+    """A LocalCluster of two single-threaded worker processes, started by the Dask executor."""
+    pool = ex.DaskExecutor(workers=2)
+    yield pool
+    pool.close()
+
+
+def test_dask_rows_equal_the_local_executor(tmp_path, dask_pool, reference):
+    assert dask_pool.size == 2
+    res = sweep(executor=dask_pool, store=tmp_path / "parts")
+    assert _key(res.rows()) == _key(reference.rows())
+    assert res.info["chunks_computed"] == res.info["n_chunks"] == 2
+    assert not (tmp_path / "parts").exists()
+
+
+def test_dask_worker_killed_mid_sweep_still_completes(tmp_path, dask_pool, reference):
+    store = tmp_path / "parts"
+    client = dask_pool.client
+    pids = client.run(os.getpid)
+    killed: dict = {}
+
+    def kill():
+        end = time.time() + 240
+        while time.time() < end:
+            done = {int(f.stem.split("_")[1]) for f in store.glob("chunk_*.npz")}
+            for addr, keys in client.processing().items():
+                chunks = [int(str(k).split("-")[3]) for k in keys if str(k).startswith("jaxworm-chunk-")]
+                if chunks and chunks[0] not in done and addr in pids:
+                    os.kill(pids[addr], signal.SIGKILL)
+                    killed.update(pid=pids[addr], chunk=chunks[0])
+                    return
+            time.sleep(0.01)
+
+    killer = threading.Thread(target=kill, daemon=True)
+    killer.start()
+    res = sweep(executor=dask_pool, store=store, keep_store=True)
+    killer.join()
+    assert killed, "no worker was seen computing"
+    assert _key(res.rows()) == _key(reference.rows())
+    assert not res.info["chunk_workers"][killed["chunk"]].endswith(f":{killed['pid']}")  # rescheduled
+    client.wait_for_workers(2, timeout=120)
+
+
+def test_dask_second_submission_of_a_finished_chunk_recomputes_nothing(tmp_path, dask_pool, reference):
+    rec = Recorder()
+    store = tmp_path / "parts"
+    sweep(executor=rec, store=store, keep_store=True)
+    plan = rec.plans[0]
+    outs = dask_pool.client.gather([dask_pool.client.submit(wk.compute_chunk, plan.only(i), i, str(store), pure=False)
+                                    for i in range(plan.n_chunks)])
+    assert [o.computed for o in outs] == [False] * plan.n_chunks
+    res = sweep(executor=dask_pool, store=store)
+    assert res.info["chunks_computed"] == 0 and res.info["chunks_resumed"] == plan.n_chunks
+    assert _key(res.rows()) == _key(reference.rows())
