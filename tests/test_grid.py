@@ -1,0 +1,357 @@
+"""Multi-factor grids: specs and their errors, product and sampled designs, the budget, a tiny grid run
+with its Parquet/CSV provenance, the grid report on a table whose effects are known, and specs by name."""
+
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from jaxworm import factors as fct
+from jaxworm import grid_report as gr
+from jaxworm.sweep_spec import (
+    GRID_RESULT_COLUMNS,
+    GridSpec,
+    SpecError,
+    SweepSpec,
+    find_spec,
+    load_spec,
+    parse_spec,
+    run_budget,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+GRID = {"loads_N": [300, 500], "factors": {"stack_length": [0.8, 1.0, 1.2], "tube_material": ["45_steel", "2A12"],
+                                           "thread_lead": {"start": 0.8, "stop": 1.2, "num": 3}}}
+
+
+def test_grid_spec_is_the_product():
+    spec = parse_spec(dict(GRID, fixed={"stator_diameter": 0.9}), "g.toml")
+    assert isinstance(spec, GridSpec) and spec.n_designs == spec.full_size == 18
+    # factors in the paper's order, whatever the file's
+    assert [f for f, _ in spec.factors] == ["tube_material", "thread_lead", "stack_length"]
+    d = spec.designs()
+    assert list(d) == list(fct.FACTOR_NAMES) and all(v.shape == (18,) for v in d.values())
+    combos = set(zip(d["stack_length"], d["tube_material"], d["thread_lead"]))
+    assert combos == set(itertools.product([0.8, 1.0, 1.2], ["45_steel", "2A12"], [0.8, 1.0, 1.2]))
+    assert np.all(d["stator_diameter"] == 0.9) and np.all(d["nut_diameter"] == 1.0)
+    cases = spec.cases()
+    assert len(cases) == 18 and len({c.key() for c in cases}) == 18
+    assert dict(cases[5].factors).get("stator_diameter") == 0.9
+    assert cases[5].material == d["tube_material"][5]
+
+
+def test_one_factor_specs_are_unchanged():
+    spec = parse_spec({"factor": "stack_length", "values": [0.5, 1.0], "loads_N": [300]}, "x.toml")
+    assert isinstance(spec, SweepSpec) and [c.value for c in spec.cases()] == [0.5, 1.0]
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"factors": {"stack_lenght": [1.0]}}, "factors.stack_lenght"),
+    ({"factors": {"stack_length": [1.0, -0.5]}}, "factors.stack_length[1]"),
+    ({"factors": {"stack_length": [1.0, 1.0]}}, "factors.stack_length"),
+    ({"factors": {"stack_length": {"start": 1.0, "stop": 0.5, "num": 3}}}, "factors.stack_length.stop"),
+    ({"factors": {"tube_material": ["2A12", "wood"]}}, "factors.tube_material[1]"),
+    ({"factors": {}}, "factors"),
+    ({"factor": "stack_length"}, "factors"),
+    ({"fixed": {"stack_length": 1.1}}, "fixed.stack_length"),
+    ({"material": "2A12"}, "material"),
+    ({"design": {"kind": "random"}}, "design.kind"),
+    ({"design": {"kind": "sobol"}}, "design.n"),
+    ({"design": {"kind": "sobol", "n": 48}}, "design.n"),
+    ({"design": {"kind": "subset", "n": 19}}, "design.n"),
+    ({"design": {"kind": "full", "n": 4}}, "design.n"),
+    ({"design": {"kind": "lhs", "n": 8, "seed": -1}}, "design.seed"),
+    ({"design": {"kind": "lhs", "n": 8, "sed": 1}}, "design.sed"),
+    ({"loads_N": [300, -1]}, "loads_N[1]"),
+    ({"frequencies": {"grid_Hz": [100]}}, "frequencies"),
+    ({"values": [1.0]}, "values"),
+])
+def test_bad_grid_spec_names_the_key(change, key):
+    with pytest.raises(SpecError) as err:
+        parse_spec(dict(GRID, **change), "bad.toml")
+    assert f"bad.toml: {key}:" in str(err.value)
+
+
+def test_error_names_the_value(tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text('loads_N = [500]\n[factors]\nstack_length = [1.0, "long"]\n')
+    with pytest.raises(SpecError, match=r"g.toml: factors.stack_length\[1\]: must be a number, got 'long'"):
+        load_spec(f)
+
+
+def test_sampled_designs():
+    spec = parse_spec(dict(GRID, design={"kind": "sobol", "n": 64, "seed": 3}), "s.toml")
+    d = spec.designs()
+    assert spec.n_designs == 64 and d["stack_length"].shape == (64,)
+    assert d["stack_length"].min() >= 0.8 and d["stack_length"].max() <= 1.2
+    assert np.unique(d["stack_length"]).size == 64  # the ranges are sampled, not the levels
+    # scrambled Sobol' points of a power of two fill each half of a dimension equally: 32 per material
+    assert sorted(pd.Series(d["tube_material"]).value_counts().tolist()) == [32, 32]
+    again = parse_spec(dict(GRID, design={"kind": "sobol", "n": 64, "seed": 3}), "s.toml").designs()
+    other = parse_spec(dict(GRID, design={"kind": "sobol", "n": 64, "seed": 4}), "s.toml").designs()
+    assert np.array_equal(again["thread_lead"], d["thread_lead"])
+    assert not np.array_equal(other["thread_lead"], d["thread_lead"])
+
+    lhs = parse_spec(dict(GRID, design={"kind": "lhs", "n": 30}), "l.toml").designs()
+    for name in ("stack_length", "thread_lead"):  # one point in each of 30 equal bins of the range
+        bins = np.floor((lhs[name] - 0.8) / 0.4 * 30).astype(int)
+        assert sorted(bins) == list(range(30))
+
+
+def test_subset_of_the_product():
+    spec = parse_spec(dict(GRID, design={"kind": "subset", "n": 7, "seed": 1}), "s.toml")
+    d = spec.designs()
+    full = parse_spec(GRID, "f.toml").designs()
+    rows = list(zip(d["stack_length"], d["tube_material"], d["thread_lead"]))
+    every = list(zip(full["stack_length"], full["tube_material"], full["thread_lead"]))
+    assert len(set(rows)) == 7 and set(rows) <= set(every)
+    assert rows == sorted(rows, key=every.index)  # kept in product order
+
+
+def test_grid9_spec():
+    spec = load_spec(find_spec("grid9"))
+    assert isinstance(spec, GridSpec) and spec.n_designs == 3**8 * 4 == 26244
+    assert spec.loads_N == (300.0, 500.0, 700.0)
+    levels = dict(spec.factors)
+    assert set(levels) == set(fct.FACTOR_NAMES) and set(levels["tube_material"]) == set(fct.MATERIAL_NAMES)
+    for name in fct.CONTINUOUS_FACTORS:
+        assert len(levels[name]) == 3 and 1.0 in levels[name]
+    d = spec.designs()
+    for mat in fct.MATERIAL_NAMES:  # every design inside every physical limit
+        sel = d["tube_material"] == mat
+        assert fct.check_factors({k: d[k][sel] for k in fct.CONTINUOUS_FACTORS}, mat) == []
+    proto = np.all([d[k] == 1.0 for k in fct.CONTINUOUS_FACTORS], axis=0) & (d["tube_material"] == "45_steel")
+    assert proto.sum() == 1
+
+
+def test_budget_counts_and_scales():
+    from jaxworm import sweep as sw
+
+    spec = parse_spec({"loads_N": [500], "factors": {"stack_length": [0.8, 1.2], "thread_lead": [1.0, 3.0]}}, "b")
+    cfg = sw.SWEEP_CONFIG
+    one = run_budget(spec.cases(), [500.0], "push", (100.0, 200.0), 2, cfg, None)
+    two = run_budget(spec.cases(), [300.0, 500.0], "push", (100.0, 200.0), 2, cfg, None)
+    assert one["designs"] == 4 and one["points"] == 4 and two["points"] == 8
+    assert one["feasible_share"] == 0.5  # a lead of 3.0 loses self-locking: never simulated
+    assert one["runs"] == 2 * (2 + 2)
+    assert two["estimated_steps"] == pytest.approx(2 * one["estimated_steps"]) and one["estimated_steps"] > 0
+    longer = run_budget(spec.cases(), [500.0], "push", (100.0, 200.0), 2, cfg.__class__(settle_s=0.8), None)
+    assert longer["estimated_steps"] > one["estimated_steps"]
+
+
+# --- a tiny grid through the command line: Parquet and CSV with provenance ----------------------------
+
+TINY_SPEC = """name = "tiny"
+loads_N = [500]
+[factors]
+stack_length = [0.8, 1.2]
+tube_material = ["45_steel", "2A12"]
+[frequencies]
+grid_Hz = [120, 180]
+refine_points = 0
+[run]
+settle_s = 0.01
+n_measure = 2
+settle_taus = 0
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from jaxworm.cli import main
+
+    folder = tmp_path_factory.mktemp("grid")
+    spec = folder / "tiny.toml"
+    spec.write_text(TINY_SPEC)
+    pq, csv = folder / "tiny.parquet", folder / "tiny.csv"
+    for out in (pq, csv):
+        assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--chunk-points", "2"]) == 0
+    return spec, pq, csv
+
+
+def test_tiny_grid_table_and_parquet_metadata(tiny_run):
+    import pyarrow.parquet as pq_
+
+    from jaxworm.tables import read_table
+
+    spec, pq, csv = tiny_run
+    frame, meta = read_table(pq)
+    assert list(frame.columns) == [*fct.FACTOR_NAMES, *GRID_RESULT_COLUMNS]
+    assert len(frame) == 4 and set(frame["status"]) <= {"ok", "not_steady"}
+    assert set(zip(frame["stack_length"], frame["tube_material"])) == set(
+        itertools.product([0.8, 1.2], ["45_steel", "2A12"]))
+    assert np.all(frame["nut_diameter"] == 1.0) and np.all(frame["load_N"] == 500.0)
+    np.testing.assert_allclose(frame["power_W"], frame["load_N"] * frame["speed_mm_s"] * 1e-3)
+    np.testing.assert_allclose(frame["power_density_W_per_kg"], frame["power_W"] / frame["mass_kg"])
+    lighter = frame.set_index(["stack_length", "tube_material"])["mass_kg"]
+    assert lighter[(0.8, "2A12")] < lighter[(0.8, "45_steel")]
+    raw = json.loads(pq_.read_schema(pq).metadata[b"jaxworm"])  # the key itself, as the issue asks
+    assert raw == meta
+    import jax
+
+    import jaxworm
+
+    assert meta["jaxworm_version"] == jaxworm.__version__ and meta["jax_version"] == jax.__version__
+    assert meta["numpy_version"] == np.__version__ and meta["device"]["platform"] == jax.devices()[0].platform
+    assert meta["spec"]["factors"] == {"tube_material": ["45_steel", "2A12"], "stack_length": [0.8, 1.2]}
+    assert meta["spec"]["source"] == str(spec) and meta["seed"] == 0 and meta["time_utc"]
+    assert meta["settings"]["run_config"]["n_measure"] == 2 and meta["settings"]["frequency_grid_Hz"] == [120, 180]
+    assert meta["settings"]["settling"] is None and meta["budget"]["designs"] == 4
+
+
+def test_tiny_grid_csv_has_a_sidecar(tiny_run):
+    from jaxworm.tables import read_table, sidecar_path
+
+    _, pq, csv = tiny_run
+    assert sidecar_path(csv).is_file()
+    a, meta = read_table(csv)
+    b, _ = read_table(pq)
+    assert meta["spec"]["name"] == "tiny"
+    pd.testing.assert_frame_equal(a, b, rtol=1e-6, check_dtype=False)  # CSV writes 1.0 as 1
+
+
+def test_grid_sweep_refuses_other_suffixes(tiny_run, tmp_path):
+    spec, _, _ = tiny_run
+    out = subprocess.run([sys.executable, "-m", "jaxworm", "sweep", str(spec), "--out", str(tmp_path / "t.json")],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 2 and ".parquet or .csv" in out.stderr and out.stderr.count("\n") == 1
+
+
+# --- the report on a table whose effects are known -------------------------------------------------
+
+def synthetic_table():
+    """y = 2 a + b + 5 (a - 1)(c - 1) + 0.3 [2A12] + load / 1000 on a full 3 x 3 x 2 x 2 grid; c's levels
+    are symmetric about 1, so c has no main effect, only its interaction with a."""
+    rows = []
+    for a, b, c, m, load in itertools.product([0.8, 1.0, 1.2], [0.7, 1.0, 1.5], [0.8, 1.2], ["45_steel", "2A12"],
+                                             [300.0, 500.0]):
+        y = 2 * a + b + 5 * (a - 1) * (c - 1) + (0.3 if m == "2A12" else 0.0) + load / 1000
+        rows.append({"stack_length": a, "thread_lead": b, "stator_diameter": c, "tube_material": m, "load_N": load,
+                     "best_frequency_Hz": 120.0, "power_density_W_per_kg": y, "status": "ok"})
+    frame = pd.DataFrame(rows)
+    for f in fct.CONTINUOUS_FACTORS:
+        if f not in frame:
+            frame[f] = 1.0
+    bad = frame.iloc[[0]].copy()
+    bad["power_density_W_per_kg"], bad["status"] = 99.0, "not_steady"  # must count for nothing
+    return pd.concat([frame, bad], ignore_index=True)
+
+
+def test_main_effects_are_the_known_ones():
+    eff = gr.main_effects(synthetic_table())
+    at = eff[eff["load_N"] == 300.0].set_index(["factor", "level"])["effect_W_per_kg"]
+    assert at[("stack_length", 1.2)] == pytest.approx(0.4) and at[("stack_length", 0.8)] == pytest.approx(-0.4)
+    assert at[("thread_lead", 1.5)] == pytest.approx(1.5 - np.mean([0.7, 1.0, 1.5]))
+    assert at[("stator_diameter", 0.8)] == pytest.approx(0.0, abs=1e-12)
+    assert at[("tube_material", "2A12")] == pytest.approx(0.15)
+    assert set(eff["factor"]) == {"tube_material", "thread_lead", "stack_length", "stator_diameter"}
+    assert eff.groupby(["load_N", "factor"])["n"].sum().eq(36).all()  # the not_steady row left out
+
+
+def test_interactions_find_the_pair_that_does_not_add():
+    table = gr.interactions(synthetic_table(), threshold=0.05)
+    at = table[table["load_N"] == 500.0]
+    pair = at[(at["factor_a"] == "stack_length") & (at["factor_b"] == "stator_diameter")].iloc[0]
+    # SS_ac / (SS_a + SS_c + SS_ac) = 25 E(a-1)^2 E(c-1)^2 / (4 E(a-1)^2 + 25 E(a-1)^2 E(c-1)^2) = 0.2
+    assert pair["share"] == pytest.approx(0.2) and not pair["adds"]
+    others = at.drop(pair.name)
+    assert others["adds"].all() and others["share"].max() < 1e-12
+    assert len(at) == 6  # every pair of the four varying factors
+
+
+def test_report_best_designs_and_the_optimum(tmp_path):
+    frame = synthetic_table()
+    optimum = {"problem": {"load_N": 500.0},
+               "optimum": {"factors": {"stack_length": 1.25, "thread_lead": 1.4, "stator_diameter": 0.85},
+                           "material": "2A12", "power_density_W_per_kg": 5.5}}
+    opt_file = tmp_path / "opt.json"
+    opt_file.write_text(json.dumps(optimum))
+    rep = gr.grid_report(frame, tmp_path / "rep", optimum=opt_file, top=3)
+    best = rep.best[rep.best["load_N"] == 500.0]
+    assert list(best["rank"]) == [1, 2, 3] and best["status"].eq("ok").all()
+    top = best.iloc[0]  # 2 a + b + 5 (a-1)(c-1) is largest at a = 1.2, b = 1.5, c = 1.2, 2A12
+    assert (top["stack_length"], top["thread_lead"], top["stator_diameter"], top["tube_material"]) == (
+        1.2, 1.5, 1.2, "2A12")
+    assert top["power_density_W_per_kg"] == pytest.approx(2.4 + 1.5 + 0.2 + 0.3 + 0.5)
+    assert len(rep.best_by_material) == 4 and set(rep.best_by_material["tube_material"]) == {"45_steel", "2A12"}
+    c = rep.comparison
+    assert c["grid_best_power_density_W_per_kg"] == pytest.approx(4.9)
+    assert c["optimum_gain_percent"] == pytest.approx(100 * (5.5 / 4.9 - 1))
+    assert c["optimum_beats_grid"] and c["same_material"]
+    # the stator: raised in the grid's best, lowered by the optimum -- another family
+    assert not c["same_family"] and c["factors_same_side"] == 7
+    assert c["outside_grid"] == ["stack_length"]
+    assert "--set stack_length=1.2" in c["grid_best_settings"] and "tube_material=2A12" in c["grid_best_settings"]
+    for name in ("main_effects.csv", "interactions.csv", "best_designs.csv", "best_by_material.csv",
+                 "comparison.json", "report.md"):
+        assert (tmp_path / "rep" / name).stat().st_size > 0
+    for name in ("main_effects.png", "interactions.png"):
+        assert (tmp_path / "rep" / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_grid_report_command(tmp_path):
+    from jaxworm.cli import main
+    from jaxworm.tables import write_table
+
+    write_table(synthetic_table(), tmp_path / "g.parquet", {})
+    assert main(["grid-report", str(tmp_path / "g.parquet"), "--out", str(tmp_path / "r")]) == 0
+    assert "stack_length" in (tmp_path / "r" / "report.md").read_text()
+    write_table(pd.DataFrame({"x": [1.0]}), tmp_path / "bad.csv", {})
+    assert main(["grid-report", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "r2")]) == 2
+
+
+# --- the explorer's reading of every kind of result ------------------------------------------------
+
+def test_explorer_reads_sweeps_samples_and_grids():
+    from jaxworm.explorer import explorer_table, page_data
+
+    sweep = pd.read_csv(ROOT / "results" / "study" / "fig14b.csv")
+    t = explorer_table(sweep)
+    assert "stack_length" in t and len(t) == len(sweep) and "factor" not in t
+    stacked = explorer_table(pd.concat([sweep, pd.read_csv(ROOT / "results" / "study" / "fig15.csv")]))
+    assert {"stack_length", "stator_diameter"} <= set(stacked)
+    assert stacked["stator_diameter"].eq(1.0).sum() >= len(sweep)
+    samples = pd.read_csv(ROOT / "results" / "sensitivity" / "samples.csv")
+    t = explorer_table(samples)
+    assert len(t) == 3 * len(samples) and sorted(t["load_N"].unique()) == [300.0, 500.0, 700.0]
+    data = page_data(t, "s")
+    assert [a["key"] for a in data["axes"]][:8] == list(fct.CONTINUOUS_FACTORS) and not data["has_prototype"]
+    assert page_data(explorer_table(sweep), "w")["has_prototype"]  # stack_length 1.0 is the prototype
+    grid = page_data(explorer_table(synthetic_table()), "g")
+    assert not grid["has_prototype"]  # the stator never is 1.0 there
+    assert [a["key"] for a in grid["axes"]][:4] == ["tube_material", "thread_lead", "stack_length", "stator_diameter"]
+    with pytest.raises(ValueError, match="not a jaxworm result table"):
+        explorer_table(pd.DataFrame({"x": [1]}))
+
+
+# --- specs by name, shipped as package data ------------------------------------------------------
+
+def test_specs_by_name_and_path(tmp_path):
+    assert find_spec("fig14b") == find_spec("fig14b.toml") and find_spec("fig14b").parent.name == "specs"
+    mine = tmp_path / "fig14b"
+    mine.write_text('factor = "stack_length"\nvalues = [1.0]\nloads_N = [300]\n')
+    assert find_spec(str(mine)) == mine  # a path that exists wins
+    with pytest.raises(SpecError, match="grid9"):
+        find_spec("fig99")
+    out = subprocess.run([sys.executable, "-m", "jaxworm", "sweep", "fig99", "--out", str(tmp_path / "o.csv")],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 2 and "no such sweep spec: fig99" in out.stderr
+
+
+def test_package_data_covers_every_spec():
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        tomllib = pytest.importorskip("tomli")
+    conf = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    globs = conf["tool"]["setuptools"]["package-data"]["jaxworm"]
+    package = ROOT / "jaxworm"
+    shipped = {p for g in globs for p in package.glob(g)}
+    assert set((package / "specs").glob("*.toml")) <= shipped
+    assert {p.stem for p in shipped} >= {"grid9", "fig11", "fig14b", "fig15"}
