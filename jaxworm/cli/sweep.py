@@ -36,6 +36,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--measure-periods", type=positive_int, default=None, metavar="K",
                    help="even number of drive periods over which speed is measured")
     p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
+    from jaxworm.executors import add_executor_options
+
+    add_executor_options(p)
 
 
 def _config(args, spec_config=None):
@@ -66,6 +69,12 @@ def _settling(args, spec_settling):
     if changes:
         settling = dataclasses.replace(settling or DEFAULT_SETTLING, **changes)
     return settling
+
+
+def _executor(args):
+    from jaxworm.executors import executor_from_args
+
+    return executor_from_args(args)
 
 
 def _workers(args) -> int:
@@ -143,7 +152,7 @@ def cmd_sweep(args) -> int:
     _warn_geometry([spec])
     t0 = time.perf_counter()
     res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
-                       chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                       chunk_points=args.chunk_points, workers=_workers(args), store=store, executor=_executor(args),
                        progress=Progress(f"sweep {spec.name}"), settling=_settling(args, spec.settling()))
     wall = time.perf_counter() - t0
     rows = res.rows()
@@ -199,6 +208,7 @@ def cmd_study(args) -> int:
             sw.ChunkStore(store, "", 0).remove()
         res = sw.run_sweep(cases, loads, direction, grid=grid, refine_points=refine, config=cfg,
                            chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                           executor=_executor(args),
                            progress=Progress(f"study ({len(members)} figures)"), settling=settling)
         total_steps += res.info["simulated_steps"]
         compute_s += res.info["compute_s"]
@@ -253,6 +263,7 @@ def cmd_sensitivity(args) -> int:
             sw.ChunkStore(store, "", 0).remove()
         res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points,
                            config=_config(args), chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                           executor=_executor(args),
                            progress=Progress("sensitivity"), settling=_settling(args, sw.DEFAULT_SETTLING))
         samples = pd.DataFrame(rows, columns=names)
         for j, load in enumerate(args.loads):
