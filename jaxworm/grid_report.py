@@ -231,23 +231,24 @@ def interaction_figure(table, path) -> Path:
     factors = list(dict.fromkeys(list(table["factor_a"]) + list(table["factor_b"])))
     loads = sorted(table["load_N"].unique())
     k = len(factors)
-    fig, axes = plt.subplots(1, max(len(loads), 1), figsize=(0.55 * k * max(len(loads), 1) + 3, 0.55 * k + 2),
-                             squeeze=False)
+    vmax = max(0.2, float(np.nanmax(table["share"])) if len(table) else 0.2)
+    panels = max(len(loads), 1)
+    fig, axes = plt.subplots(1, panels, figsize=((0.6 * k + 0.6) * panels + 3.5, 0.6 * k + 2.2), squeeze=False)
     im = None
-    for ax, load in zip(axes[0], loads, strict=False):
+    for p, (ax, load) in enumerate(zip(axes[0], loads, strict=False)):
         m = np.full((k, k), np.nan)
         for r in table[table["load_N"] == load].itertuples():
             i, j = factors.index(r.factor_a), factors.index(r.factor_b)
             m[i, j] = m[j, i] = r.share
-        im = ax.imshow(m, vmin=0.0, vmax=max(0.2, float(np.nanmax(table["share"])) if len(table) else 0.2),
-                       cmap="magma_r")
+        im = ax.imshow(m, vmin=0.0, vmax=vmax, cmap="magma_r")
         for i in range(k):
             for j in range(k):
                 if np.isfinite(m[i, j]):
-                    ax.text(j, i, f"{m[i, j]:.2f}", ha="center", va="center", fontsize=6)
+                    ax.text(j, i, f"{m[i, j]:.2f}", ha="center", va="center", fontsize=6,
+                            color="white" if m[i, j] > 0.6 * vmax else "black")
         short = [f.replace("_diameter", " d").replace("_thickness", " t").replace("_", " ") for f in factors]
         ax.set_xticks(range(k), short, rotation=60, ha="right", fontsize=7)
-        ax.set_yticks(range(k), short, fontsize=7)
+        ax.set_yticks(range(k), short if p == 0 else [""] * k, fontsize=7)
         ax.set_title(f"{load:g} N", fontsize=10)
     if im is not None:
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="interaction share of the pair's variance")
@@ -309,8 +310,9 @@ def _write_markdown(rep: GridReport, source: str, path: Path) -> None:
     text = [f"# Grid report: {source}", "", rep.summary().replace(str(rep.out), f"`{rep.out}`"), ""]
     text += ["## Main effects on power density (W/kg, deviation from each load's mean)", ""]
     me = rep.main_effects.copy()
-    me["level"] = me["level"].astype(str)
-    piv = me.pivot_table(index=["factor", "level"], columns="load_N", values="effect_W_per_kg", sort=False)
+    me["level"] = [f"{v:g}" if isinstance(v, (int, float, np.floating)) else str(v) for v in me["level"]]
+    order = list(dict.fromkeys(zip(me["factor"], me["level"])))
+    piv = me.set_index(["factor", "level", "load_N"])["effect_W_per_kg"].unstack("load_N").reindex(order)
     piv.columns = [f"{c:g} N" for c in piv.columns]
     text += [_markdown(piv.reset_index(), list(piv.reset_index().columns)), ""]
     text += [f"## Two-factor interactions (share of the pair's variance; 'adds' when <= {rep.threshold:g})", ""]
