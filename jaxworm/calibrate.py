@@ -34,7 +34,7 @@ from .design import Design
 from .model import direction_weight
 from .simulate import RunConfig, choose_time_step
 
-DEFAULT_PARAMETERS = ("husm_drive_level", "husm_speed_level", "bond_layer_stiffness_N_per_m")
+DEFAULT_PARAMETERS = ("husm_free_speed_rpm", "bond_layer_stiffness_N_per_m")
 DATA_COLUMNS = ("direction", "load_N", "frequency_Hz", "speed_mm_s")
 
 

@@ -44,14 +44,36 @@ def self_locking_margin(lead_m, pitch_radius_m, mu, flank_half_angle_rad):
 
 def release_load(motor_torque_Nm, lead_m, pitch_radius_m, mu_thread, flank_half_angle_rad, mu_face,
                  face_radius_m):
-    """P1 (N): the axial nut load below which the motor torque can turn the nut (paper Fig. 7).
+    """P1 (N): the axial load below which the motor torque turns a nut that bears on its face.
 
-    Turning the nut towards -y under axial load P takes P r tan(rho' - alpha) at the flank
-    (the load helps, friction resists) plus P mu_face r_f at the face the nut bears on.
+    Which wedge branch applies follows from the model's sign convention (module docstring). A
+    clamping nut always sits between the loaded flank, which pushes it towards -y, and the face it
+    bears on (the stack cap for the driving nut, its support for the holding nut), which pushes it
+    towards +y. Its motor always drives +theta: the holding nut follows the rising screw while the
+    stack extends, the driving nut screws itself down onto the contracting stack cap. Turning by
+    +theta raises the interference delta = (y_n - y_s) + p theta, i.e. tightens the nut into that
+    squeeze; it is the same for both nuts, in both phases and -- the two directions being mirror
+    images in the load frame -- in both directions. The load therefore resists the turn: this is
+    the *raising* (tightening) torque of a power screw, never the lowering one.
+
+    Quasi-static balance of a nut under the screw load W (force passed to the screw), flank load P
+    and face load N, at the onset of slip (friction at its limit mu N_flank against +theta):
+
+    * screw, axial:  P - mu P tan(alpha) / cos(beta) = W,   so P = W / (1 - tan(alpha) tan(rho'));
+    * nut, axial:    N = W (the nut passes the screw's load to its face);
+    * nut, torque:   T = P p + mu P r / cos(beta) + mu_f N r_f
+                       = W [r tan(alpha + rho') + mu_f r_f],
+
+    with p = r tan(alpha) and tan(rho') = mu / cos(beta). So P1 = T / (r tan(rho' + alpha) + mu_f r_f).
+    ``mu_thread`` and ``mu_face`` are the coefficients that hold a resting nut: the *static* ones,
+    since P1 is where the motor "begins to rotate the nut" (paper section 3.2). The lowering branch
+    r tan(rho' - alpha) is the torque that keeps a loaded nut from being back-driven; it only
+    enters :func:`self_locking_margin`. ``tests/test_clamp.py`` finds the load at which a nut under
+    a given torque starts to turn by running the model's own flank and face laws, and compares.
     """
     alpha = pitch_angle(lead_m, pitch_radius_m)
     rho = flank_friction_angle(mu_thread, flank_half_angle_rad)
-    return motor_torque_Nm / (pitch_radius_m * jnp.tan(rho - alpha) + mu_face * face_radius_m)
+    return motor_torque_Nm / (pitch_radius_m * jnp.tan(rho + alpha) + mu_face * face_radius_m)
 
 
 def flank_interference(y_nut, y_screw, theta_nut, p_m_per_rad):

@@ -12,6 +12,16 @@ motor can turn the nut, :func:`jaxworm.clamp.release_load`) and ``k2`` from ``P1
 ``PL`` (the largest screw-nut load). The interference ``delta`` is measured from "first contact",
 the separation at which the GW load is ``FIRST_CONTACT_FRACTION * P1``.
 
+The adjustment coefficient k_a. In the paper k_a multiplies the contact load (Eq. 7) to reconcile
+the model with the measured actuator, where several faces (stack-support, stack cap-nut) were
+treated as rigid. Multiplying the GW load by k_a and then taking the bilinear law through fixed loads
+P1 and PL cancels it: over the working loads the GW curve is nearly exponential in the separation,
+P ~ P0 exp(-d / s*), whose stiffness at a given load, dP/dd = P / s*, does not depend on the scale
+P0 that k_a multiplies (the test ``test_load_multiplier_cancels_in_the_bilinear_law`` shows it). The
+paper's polynomial is not exponential, which is why k_a acted there. So jaxworm applies k_a where
+the paper means it to act, to the screw-nut contact stiffness at a given load
+(:func:`adjust_stiffness`): k1 and k2 times k_a, the breakpoint load P1 kept.
+
 Everything here is a pure jax function so that gradients flow from the contact law to the design.
 """
 
@@ -104,6 +114,11 @@ def bilinear_from_gw(p1_N, pl_N, sigma_m, **gw):
     k1 = p1_N / delta1
     k2 = (pl_N - p1_N) / (d1 - dl)
     return k1, delta1, k2
+
+
+def adjust_stiffness(k1, delta1, k2, adjustment):
+    """The bilinear law with both stiffnesses times k_a and the breakpoint load k1 delta1 kept."""
+    return adjustment * k1, delta1 / adjustment, adjustment * k2
 
 
 def series(*stiffnesses):

@@ -3,8 +3,10 @@
 A :class:`Design` is a frozen dataclass registered as a jax pytree whose leaves are all floats, so a
 batch of designs is a ``Design`` of arrays and ``vmap``/``grad`` go straight through it. All fields are
 SI units (the unit is in the name). Each value says where it comes from: the paper (Sun et al. 2022),
-a datasheet or handbook, a physical law, or ``[est.]`` -- an estimate, those marked "calibrated" set
-by ``scripts/calibrate_prototype.py`` against the prototype's measured behaviour.
+a datasheet or handbook, a physical law, ``[est.]`` -- an estimate, with the range that
+:mod:`jaxworm.uncertainty` draws it from -- or ``fit``: one of the two values that
+``scripts/calibrate_prototype.py`` sets against the prototype's measured behaviour (every other
+target is then a prediction).
 
 Derived lumped parameters (stiffness, masses, contact laws) are computed from a design by
 :func:`jaxworm.model.derive`; the paper's nine design factors act on these primary fields
@@ -57,11 +59,13 @@ class Design:
     stack_blocked_stress_Pa: float = _BLOCKED_FORCE_N / ring_area_m2(_STACK_OD_M, _STACK_RATIO)  # paper
     pzt_youngs_modulus_Pa: float = 30e9  # [est.] effective Y33 of a multilayer stack with electrodes
     pzt_density_kg_per_m3: float = 7600.0  # PZT-5 datasheet value
-    stack_stroke_slope_per_Hz: float = 1.2e-3  # [est.] calibrated (weakly); beta, d0(f) = d0 (1 - beta f)
+    # beta of d0(f) = d0 (1 - beta f), Fig. 6c (not printed): 0.3e-3..1.8e-3 /Hz; the value is the one an
+    # earlier whole-target calibration settled on, weakly identified
+    stack_stroke_slope_per_Hz: float = 1.2e-3  # [est.]
     stack_preload_N: float = 300.0  # [est.] ~10% of the blocked force, usual stack preload
     preload_spring_stiffness_N_per_m: float = 1.0e6  # [est.] tension springs, soft against the stack
-    bond_layer_stiffness_N_per_m: float = 4.0e7  # [est.] calibrated; k_i at zero compression
-    bond_layer_stiffening_per_m: float = 2.0e4  # [est.] calibrated; dk_i/dP (N/m per N)
+    bond_layer_stiffness_N_per_m: float = 4.0e7  # fit (scripts/calibrate_prototype.py); k_i unloaded, stack.py
+    bond_layer_stiffening_per_m: float = 2.0e4  # [est.] dk_i/dP (N/m per N): 1e4..4e4 (Fig. 6b's stiffening shape)
     stack_cap_mass_kg: float = 5e-3  # [est.] steel end cap
     stack_damping_ratio: float = 0.05  # [est.] PZT mechanical Q ~10 in a stack with bond layers
 
@@ -88,14 +92,22 @@ class Design:
     nut_support_roark_coefficient: float = 0.2  # Roark annular plate, rim fixed, bore loaded, b/a ~0.3
 
     # --- HUSMs and couplers -----------------------------------------------------------------------
-    stator_diameter_mm: float = 42.0  # [est.] MODEL.md: 40..45 mm fits the 49 mm outer diameter
-    husm_drive_level: float = 0.45  # [est.] calibrated; operating stall torque / full-drive T_b(Du)
-    husm_speed_level: float = 0.08  # [est.] calibrated; operating free speed / full-drive n_f(Du)
-    husm_rated_torque_fraction: float = 0.6  # [est.] T_rated / T_b of Fig. 8 (not printed)
-    husm_rated_speed_fraction: float = 0.75  # [est.] n_rated / n_f of Fig. 8 (not printed)
+    # The prototype's own motors: the paper shows their measured torque-speed curves (Fig. 8) without
+    # printing values, so each curve value is an estimate from catalogues of real hollow travelling-
+    # wave USMs, or a fit. A 49 mm housing holds a stator of ~40..45 mm. Catalogue points: Shinsei
+    # USR30 (30 mm): 0.05 N m rated at 250 r/min, 0.1 N m holding torque; Shinsei USR60 (60 mm):
+    # 0.5 N m rated at 100 r/min, 1.0 N m maximum torque; a NUAA 60 mm hollow USM (shared/MODEL.md):
+    # 1.6 N m stall, 120 r/min free. Eq. 12's torque ratio carries either catalogue to 0.2 N m at
+    # 42 mm for a motor at its full rated drive; the prototype's drive voltage is not printed.
+    stator_diameter_mm: float = 42.0  # [est.] 40..45 mm fits the 49 mm outer diameter (MODEL.md)
+    husm_stall_torque_Nm: float = 0.10  # [est.] 0.07..0.20 N m: half to all of the 0.2 N m above
+    husm_rated_torque_Nm: float = 0.06  # [est.] 0.6 T_b: the USR60 rates half its maximum torque
+    husm_rated_speed_rpm: float = 77.0  # [est.] 0.75 n_f: a USM's curve bends above the straight line
+    husm_free_speed_rpm: float = 102.0  # fit (scripts/calibrate_prototype.py); 60..250 r/min in catalogues
+    husm_reference_stator_diameter_mm: float = 42.0  # the stator the four husm_* values describe
     husm_rotor_inertia_coefficient: float = 0.25  # [est.] J_m = c M_u (0.35 Du)^2: rotor ring share
     coupler_wire_diameter_m: float = 1.0e-3  # [est.] music wire torsion spring
-    coupler_coil_diameter_m: float = 14e-3  # [est.] calibrated; sits around the 10 mm screw
+    coupler_coil_diameter_m: float = 14e-3  # [est.] 12..18 mm: its bore clears the 10 mm screw, the coil the casing
     coupler_turns: float = 4.0  # [est.] active coils
     coupler_youngs_modulus_Pa: float = 206e9  # spring steel, handbook
     coupler_damping_ratio: float = 0.05  # [est.] spring with hooked ends
@@ -104,7 +116,7 @@ class Design:
     roughness_sigma_m: float = 0.15e-6  # [est.] MODEL.md 0.1..0.2 um for ground threads
     asperity_radius_m: float = 20e-6  # [est.] ground steel (Nuri & Halling 1975 order)
     asperity_density_per_m2: float = 1.33e10  # [est.] eta R sigma = 0.04 (GW 1966 range 0.03..0.05)
-    contact_adjustment: float = 1.0  # [est.] calibrated; the paper's k_a
+    contact_adjustment: float = 1.0  # [est.] the paper's k_a on the thread stiffness (0.3..3, see contact.py)
     face_contact_stiffness_N_per_m: float = 2.0e9  # [est.] cap-nut and nut-support faces (rigidised)
     contact_damping_ratio: float = 0.1  # [est.] contact damping of the face and flank contacts
     thread_friction: float = 0.12  # [est.] mu_c, lubricated steel on steel (MODEL.md 0.1..0.15)

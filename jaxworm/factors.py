@@ -48,8 +48,11 @@ section 4 gives the starting laws; the paper states none in closed form except t
     the screw span between the nuts get longer by the added stack length (:mod:`jaxworm.geometry`),
     softening the tube and screw and adding their mass.
 ``stator_diameter``
-    The HUSM stator diameter Du: stall torque, free speed and motor mass from the paper's empirical
-    laws (Eqs. 11-13, :mod:`jaxworm.motor`), rotor inertia ~ M_u Du^2. The laws were fitted on
+    The HUSM stator diameter Du. The paper's empirical laws (Eqs. 11-12, :mod:`jaxworm.motor`) are
+    used as ratios to the prototype's own stator: torques (stall and rated) times
+    T_b(Du) / T_b(Du_0), speeds (free and rated) times n_f(Du) / n_f(Du_0), applied to the prototype
+    motor's measured-style curve (``husm_*`` in the design), so 1.0 is the prototype's motor itself.
+    The motor mass follows Eq. 13 absolutely, the rotor inertia ~ M_u Du^2. The laws were fitted on
     motors of :data:`jaxworm.motor.STATOR_DIAMETER_RANGE_MM`; outside it they are not extrapolated.
     As in the paper, the motor is not checked against the housing envelope.
 

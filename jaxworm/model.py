@@ -180,22 +180,31 @@ def derive(design: Design, direction: str | float = "push") -> Model:
     m_m = 0.5 * masses["housing_tube"]
     zeta_h = d.housing_damping_ratio + 0.5 * d.tube_loss_factor
 
-    # HUSM and coupler
-    # The paper's laws give a motor family's full-drive capability; in the actuator the HUSMs run at
-    # an operating point below it. A USM's free speed follows the stator's vibration amplitude (the
-    # drive voltage) while its stall torque follows the rotor preload and friction, so the two
-    # operating levels are separate [est.] parameters.
-    t_b = d.husm_drive_level * motor.stall_torque_Nm(d.stator_diameter_mm)
-    w_f = d.husm_speed_level * motor.free_speed_rpm(d.stator_diameter_mm) * motor.RPM_TO_RAD_PER_S
+    # HUSM and coupler: the prototype's own motor curve (per-motor values in the design), carried to
+    # another stator by the ratios of the paper's Eqs. 11-12 (jaxworm.motor.scaled_curve)
+    t_b, t_r, n_r, n_f = motor.scaled_curve(
+        d.husm_stall_torque_Nm, d.husm_rated_torque_Nm, d.husm_rated_speed_rpm, d.husm_free_speed_rpm,
+        d.stator_diameter_mm, d.husm_reference_stator_diameter_mm,
+    )
+    w_f = n_f * motor.RPM_TO_RAD_PER_S
     k_c = motor.coupler_stiffness_Nm_per_rad(
         d.coupler_wire_diameter_m, d.coupler_coil_diameter_m, d.coupler_turns, d.coupler_youngs_modulus_Pa
     )
 
-    # thread contact: GW made bilinear through P1 and PL, in series with the elastic thread teeth
+    # thread contact: GW made bilinear through P1 and PL, in series with the elastic thread teeth.
+    # P1: the load below which the held motor's torque (the coupler wound to T_b) starts to turn a
+    # nut, the raising branch with the static coefficients (clamp.release_load).
+    mu_s = d.static_to_coulomb_ratio
     p1 = clamp.release_load(
-        t_b, d.thread_lead_m, r_m, d.thread_friction, d.thread_half_angle_rad, d.face_friction, face_r
+        t_b, d.thread_lead_m, r_m, mu_s * d.thread_friction, d.thread_half_angle_rad, mu_s * d.face_friction,
+        face_r,
     )
-    pl = jnp.maximum(f_b, 2.0 * p1)  # PL: the stack's blocked force bounds the nut load
+    # PL: the largest screw-nut load of the working range. No nut carries more than the stack can
+    # push: the stack's own blocked force with its bond layers, (k_se(0) - k_t) d0 (stack.py), is
+    # the top of the range (the bare ceramic's F_b, which the bond layers cannot deliver, put the
+    # secant k2 over loads 4x those the nuts carry, where the GW curve is stiffer).
+    pl = jnp.maximum(stack.effective_blocked_force(kse, f_b, k_ceramic, d.preload_spring_stiffness_N_per_m),
+                     2.0 * p1)
     # a breakpoint below 1% of PL (a motor with almost no torque) is taken at 1%: the first branch
     # of the bilinear law stays defined and the law tends to a single line
     p1 = jnp.maximum(p1, 0.01 * pl)
@@ -210,8 +219,11 @@ def derive(design: Design, direction: str | float = "push") -> Model:
         asperity_density_per_m2=d.asperity_density_per_m2,
         area_m2=geometry.flank_area_m2(d),
         modulus_Pa=e_star,
-        adjustment=d.contact_adjustment,
     )
+    # k_a: the paper's adjustment coefficient reconciles the contact law with the measured actuator
+    # (it absorbs the rigidised cap-nut and stack-support faces); it acts on the contact stiffness
+    # at a given load, see contact.adjust_stiffness for why not on the GW load
+    k1, delta1, k2 = contact.adjust_stiffness(k1, delta1, k2, d.contact_adjustment)
     # VDI 2230 resilience of the engaged thread (0.5 d over the core) and of the nut (0.4 d)
     a_d3 = 0.25 * math.pi * (d.screw_diameter_m - 1.2269 * d.thread_lead_m) ** 2
     a_nom = 0.25 * math.pi * d.screw_diameter_m**2
@@ -284,8 +296,8 @@ def derive(design: Design, direction: str | float = "push") -> Model:
         thread_lugre=lugre(d.thread_friction),
         face_lugre=lugre(d.face_friction),
         stall_torque_Nm=t_b,
-        rated_torque_Nm=d.husm_rated_torque_fraction * t_b,
-        rated_speed_rad_per_s=d.husm_rated_speed_fraction * w_f,
+        rated_torque_Nm=t_r,
+        rated_speed_rad_per_s=n_r * motor.RPM_TO_RAD_PER_S,
         free_speed_rad_per_s=w_f,
         k_coupler=k_c,
         c_coupler=housing.damping(k_c, j_nut, d.coupler_damping_ratio),

@@ -1,17 +1,39 @@
 """The piezoelectric stack with its bond layers, preload springs and load-dependent stiffness.
 
-Paper section 3.1. The bare ceramic is a force generator of blocked force F_b = u F_b / U in
-parallel with its stiffness k_s; the bond layers between discs and caps (stiffness k_i) sit in
-series with it, and the tension springs of the preload mechanism (k_t, preload P0) in parallel.
-With x the extension of the stack top from its rest position (voltage zero, no external load),
-the external load the stack delivers is
+Paper section 3.1. The bare ceramic is a force generator f_s = u F_b / U in parallel with its
+stiffness k_s; the bond layers between discs and caps (stiffness k_i) sit in series with it, and
+the tension springs of the preload mechanism (k_t, preload P0) in parallel with both. With x the
+extension of the stack top from its rest position (voltage zero, no external load), the ceramic end
+at e and the bond layers squeezed by e - x, the force through the ceramic path is
+k_i (e - x) = f_s - k_s e, so e = (f_s + k_i x) / (k_s + k_i) and the external load is
 
-    P = (k_se(P) - k_t) d0(f) u/U - k_se(P) x,      k_se = series(k_s, k_i(P0 + P)) + k_t,
+    P = f_s k_i / (k_s + k_i) - [k_s k_i / (k_s + k_i) + k_t] x - P0.
 
-where d0 = F_b / k_s is the ceramic free stroke: series bond layers lower the stack's blocked force
-but not its free stroke. The bond layers stiffen as they are squeezed (Fig. 6b); the paper fits
-k_se(P) with a fifth-order polynomial, and so does :func:`stiffness_polynomial`. The free stroke falls
-linearly with drive frequency (Fig. 6c): d0(f) = d0 (1 - beta f).
+Multiplied by (1 + k_s / k_i) this is the paper's Eq. 2, P (1 + k_s/k_i) = f_s - P0 (1 + k_s/k_i)
+- (k_s + k_t + k_s k_t / k_i) x, whose first-order term is the paper's k_se (1 + k_s/k_i). Written with
+k_se = series(k_s, k_i) + k_t and the ceramic free stroke d0 = F_b / k_s, the exciting term is
+
+    f_s k_i / (k_s + k_i) = (k_se - k_t) d0 u/U,
+
+which is what :func:`stack_load` uses (P0 is carried by the springs and left out of the balance about
+the preloaded rest position): the paper's f_s = u F_b / U *is* the excitation, seen through the
+bond layers. Reading the paper's constant term f_s - P0 as the stack's exciting force with k_se as
+its stiffness would give the stack a free stroke F_b / k_se, three times the ceramic's: bond layers
+in series lower the stack's blocked force, (k_se - k_t) d0 (:func:`effective_blocked_force`), but not
+its free stroke.
+
+The bond-layer compliance. The paper measured the stack (Fig. 6a) because Eq. 1 did not match it,
+and attributes the difference to these bond lines; it prints neither curve. A datasheet ring stack
+of this size (PiezoDrive SR120620, 12/6/20 mm: 100 N/um; the prototype's ceramic 75 N/um at
+Y33 = 30 GPa) is the bare-ceramic end. The prototype's own measurements bound the rest: a stall load
+of ~700 N, under a quarter of the 3300 N blocked force (paper section 2), means that the ~30 um of
+stroke at the operating frequency is spent on ~0.04 um/N of actuator compliance, of which the
+housing, screw, threads and support plates account for ~0.02 um/N in this model. A stack at the
+datasheet's stiffness would stall the actuator near 1.3 kN. The bond layers k_i are therefore one
+of the two values the calibration fits (to the stall load); their ~32 N/um for k_se is that fit,
+not an independent datum. They stiffen as they are squeezed (Fig. 6b); the paper fits k_se(P) with
+a fifth-order polynomial, and so does :func:`stiffness_polynomial`. The free stroke falls linearly
+with drive frequency (Fig. 6c): d0(f) = d0 (1 - beta f).
 """
 
 from __future__ import annotations
@@ -60,6 +82,15 @@ def polynomial_stiffness(load_N, coefficients, blocked_force_N):
     for j in range(POLY_DEGREE - 1, -1, -1):
         acc = acc * s + coefficients[j]
     return acc
+
+
+def effective_blocked_force(coefficients, blocked_force_N, ceramic_N_per_m, springs_N_per_m):
+    """(k_se(0) - k_t) d0 (N): the largest force the stack, bond layers included, can push with.
+
+    At zero extension and full drive the load is (k_se - k_t) d0 (:func:`stack_load`), d0 = F_b / k_s.
+    """
+    k_se0 = polynomial_stiffness(0.0, coefficients, blocked_force_N)
+    return (k_se0 - springs_N_per_m) * blocked_force_N / ceramic_N_per_m
 
 
 def free_stroke_at_frequency(free_stroke_m, slope_per_Hz, frequency_Hz):

@@ -37,8 +37,7 @@ TARGETS = {
 #: 1.2e-3 /Hz -- weakly identified between 0.3e-3 and 1.8e-3 -- and showed that a full-speed motor
 #: jacks light loads and puts peak power below 400 N).
 SEARCH = {
-    "husm_drive_level": (0.3, 0.45, 0.6),
-    "husm_speed_level": (0.06, 0.08, 0.12),
+    "husm_free_speed_rpm": (85.0, 102.0, 120.0),
     "bond_layer_stiffness_N_per_m": (3e7, 4e7, 5e7),
 }
 

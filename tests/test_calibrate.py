@@ -8,9 +8,9 @@ from jaxworm import calibrate as cal
 from jaxworm.simulate import RunConfig
 
 CFG = RunConfig(settle_s=0.05, n_measure=2)
-PARAMS = ("husm_speed_level", "bond_layer_stiffness_N_per_m")
+PARAMS = ("husm_free_speed_rpm", "bond_layer_stiffness_N_per_m")
 P = jaxworm.PROTOTYPE
-TRUTH = P.replace(husm_speed_level=0.85 * P.husm_speed_level,
+TRUTH = P.replace(husm_free_speed_rpm=0.85 * P.husm_free_speed_rpm,
                   bond_layer_stiffness_N_per_m=1.3 * P.bond_layer_stiffness_N_per_m)
 
 
@@ -58,15 +58,15 @@ def test_calibrate_cli(tmp_path):
     from jaxworm.cli import main
 
     data = tmp_path / "d.csv"
-    rc = main(["calibrate", "--make-data", str(data), "--truth", "husm_speed_level=0.07", "--loads", "300,600",
+    rc = main(["calibrate", "--make-data", str(data), "--truth", "husm_free_speed_rpm=90", "--loads", "300,600",
                "--frequencies", "80,140,200", "--settle", "0.05", "--measure-periods", "2"])
     assert rc == 0 and data.is_file()
     out = tmp_path / "fit.json"
-    rc = main(["calibrate", "--data", str(data), "--params", "husm_speed_level", "--iterations", "6", "--screen", "4",
-               "--settle", "0.05", "--measure-periods", "2", "--out", str(out)])
+    rc = main(["calibrate", "--data", str(data), "--params", "husm_free_speed_rpm", "--iterations", "6",
+               "--screen", "4", "--settle", "0.05", "--measure-periods", "2", "--out", str(out)])
     assert rc == 0
     import json
 
     res = json.loads(out.read_text())
-    assert res["fitted"]["husm_speed_level"] == pytest.approx(0.07, rel=0.02)
+    assert res["fitted"]["husm_free_speed_rpm"] == pytest.approx(90.0, rel=0.02)
     assert main(["calibrate", "--data", str(tmp_path / "missing.csv")]) == 2

@@ -75,3 +75,29 @@ def test_paper_polynomial_has_its_documented_minimum():
     p = np.asarray(contact.paper_polynomial_load(d))
     assert d[np.argmin(p)] == pytest.approx(0.245e-6, abs=0.01e-6)
     assert float(contact.paper_polynomial_load(0.5e-6)) == pytest.approx(9.6e3, rel=0.05)
+
+
+def test_load_multiplier_cancels_in_the_bilinear_law():
+    """Why k_a hardly acts on the GW load: through fixed loads the secants move as ~k_a^0.05..0.1.
+
+    A tenfold k_a moves k1 by 14 % and k2 by 23 % (an exact exponential tail would move neither).
+    """
+    p1, pl = 40.0, 1100.0
+    lo = contact.bilinear_from_gw(p1, pl, SIGMA, **GW, adjustment=0.3)
+    hi = contact.bilinear_from_gw(p1, pl, SIGMA, **GW, adjustment=3.0)
+    assert 1.0 < float(hi[0] / lo[0]) < 1.2
+    assert 1.0 < float(hi[2] / lo[2]) < 1.35
+    # whereas on the stiffness it acts in proportion, the breakpoint load kept
+    k1, d1, k2 = contact.bilinear_from_gw(p1, pl, SIGMA, **GW)
+    a1, ad, a2 = contact.adjust_stiffness(k1, d1, k2, 0.5)
+    assert float(a1 * ad) == pytest.approx(float(k1 * d1)) and float(a2) == pytest.approx(0.5 * float(k2))
+
+
+def test_adjustment_coefficient_softens_the_model_thread():
+    from jaxworm import model
+
+    soft = model.derive(P.replace(contact_adjustment=0.3))
+    base = model.derive(P)
+    assert float(soft.thread_k1) < 0.5 * float(base.thread_k1)
+    assert float(soft.thread_k2) < float(base.thread_k2)
+    assert float(soft.thread_k1 * soft.thread_delta1) == pytest.approx(float(base.release_load_N))

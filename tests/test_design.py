@@ -12,13 +12,19 @@ import jaxworm
 from jaxworm import design, geometry
 
 
-def test_mass_budget_sums_to_the_measured_prototype(prototype):
+def test_regression_mass_budget_closes_on_the_measured_prototype(prototype):
+    """Regression: the miscellaneous mass is set so that the parts sum to 0.82 kg (by construction)."""
     parts = geometry.mass_breakdown(prototype)
     total = sum(float(v) for v in parts.values())
     assert total == pytest.approx(0.82, rel=0.02)
     assert all(float(v) >= 0 for v in parts.values())
-    # the unexplained remainder (bolts, pins, wiring) stays a small share of the whole
-    assert float(parts["misc"]) < 0.08 * total
+
+
+def test_estimated_parts_alone_weigh_most_of_the_measured_prototype(prototype):
+    """A prediction: the parts built from estimated dimensions weigh 92..100 % of the measured 0.82 kg."""
+    parts = geometry.mass_breakdown(prototype)
+    built = sum(float(v) for k, v in parts.items() if k != "misc")
+    assert 0.92 * 0.82 < built <= 0.82
 
 
 def test_prototype_dimensions_are_the_papers(prototype):
@@ -32,8 +38,8 @@ def test_every_field_has_a_unit_and_a_source():
     """Each field's name carries its unit (or is dimensionless) and its line says where it comes from."""
     src = inspect.getsource(design.Design)
     units = ("_m", "_Pa", "_N", "_kg", "_per_m", "_per_Hz", "_rad", "_mm", "_s_per_m", "_m_per_s",
-             "_per_m2", "_per_m3", "_N_per_m")
-    dimensionless = ("ratio", "fraction", "coefficient", "factor", "friction", "level", "turns", "adjustment")
+             "_per_m2", "_per_m3", "_N_per_m", "_Nm", "_rpm")
+    dimensionless = ("ratio", "fraction", "coefficient", "factor", "friction", "turns", "adjustment")
     for f in dataclasses.fields(design.Design):
         assert f.name.endswith(units) or any(w in f.name for w in dimensionless), f.name
         line = next(ln for ln in src.splitlines() if re.match(rf"\s+{f.name}:", ln))

@@ -148,7 +148,14 @@ def test_stator_law():
 
     m = model(stator_diameter=1.2)
     du = 1.2 * PROTOTYPE.stator_diameter_mm
-    assert float(m.stall_torque_Nm) == pytest.approx(PROTOTYPE.husm_drive_level * float(motor.stall_torque_Nm(du)))
+    # the paper's laws as ratios to the prototype's own stator: its motor's torque and free speed
+    du0 = PROTOTYPE.husm_reference_stator_diameter_mm
+    t_ratio = float(motor.stall_torque_Nm(du) / motor.stall_torque_Nm(du0))
+    n_ratio = float(motor.free_speed_rpm(du) / motor.free_speed_rpm(du0))
+    assert float(m.stall_torque_Nm) == pytest.approx(PROTOTYPE.husm_stall_torque_Nm * t_ratio)
+    assert float(m.free_speed_rad_per_s) == pytest.approx(
+        PROTOTYPE.husm_free_speed_rpm * n_ratio * motor.RPM_TO_RAD_PER_S)
+    assert t_ratio > 1.0 > n_ratio
     assert float(masses(stator_diameter=1.2)["husms"]) == pytest.approx(2 * float(motor.motor_mass_kg(du)))
 
 

@@ -36,3 +36,16 @@ def test_coupler_rate_follows_the_torsion_spring_law():
     assert k == pytest.approx(206e9 * 1e-12 / (64 * 14e-3 * 4))
     assert motor.coupler_stiffness_Nm_per_rad(2e-3, 14e-3, 4.0, 206e9) == pytest.approx(16 * k)
     assert motor.RPM_TO_RAD_PER_S == pytest.approx(2 * math.pi / 60)
+
+
+def test_scaled_curve_is_the_reference_motor_at_its_own_stator_and_follows_the_law_ratios():
+    curve = (0.1, 0.06, 77.0, 102.0)
+    same = [float(x) for x in motor.scaled_curve(*curve, 42.0, 42.0)]
+    assert same == pytest.approx(list(curve), rel=1e-12)
+    big = [float(x) for x in motor.scaled_curve(*curve, 60.0, 42.0)]
+    t_ratio = float(motor.stall_torque_Nm(60.0) / motor.stall_torque_Nm(42.0))
+    n_ratio = float(motor.free_speed_rpm(60.0) / motor.free_speed_rpm(42.0))
+    assert big == pytest.approx([0.1 * t_ratio, 0.06 * t_ratio, 77.0 * n_ratio, 102.0 * n_ratio], rel=1e-12)
+    # a larger stator: more torque, less speed; the rated point keeps its place on the curve
+    assert big[0] > curve[0] and big[3] < curve[3]
+    assert big[1] / big[0] == pytest.approx(0.6) and big[2] / big[3] == pytest.approx(77.0 / 102.0)

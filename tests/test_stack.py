@@ -16,7 +16,8 @@ def _stiffness_args():
     )
 
 
-def test_fifth_order_polynomial_reproduces_the_stiffening_curve():
+def test_regression_fifth_order_polynomial_reproduces_the_stiffening_curve():
+    """Regression: the polynomial fits the code's own k_se(P) curve (the paper's Fig. 6b is not printed)."""
     fb = P.stack_blocked_stress_Pa * geometry.stack_area_m2(P)
     kw = _stiffness_args()
     coef = stack.stiffness_polynomial(fb, **kw)
@@ -50,3 +51,35 @@ def test_stack_load_limits():
     assert float(stack.stack_load(x_free, d0, 1.0, k_se, k_t)) == pytest.approx(0.0, abs=1e-9)
     assert float(stack.drive_fraction(0.5)) == pytest.approx(1.0)
     assert float(stack.drive_fraction(0.0)) == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("k_i", [2e7, 4e7, 1e9])
+def test_stack_load_is_the_ceramic_force_generator_through_series_bond_layers(k_i):
+    """Solve the two-spring chain from its parts and compare with the lumped law.
+
+    Ceramic: force generator f_s = u F_b / U with stiffness k_s, its end at e; bond layers k_i between
+    e and the top x; springs k_t from base to top. Force balance at e: f_s - k_s e = k_i (e - x).
+    """
+    k_s, k_t, f_b, u = 75e6, 1e6, 3300.0, 0.7
+    d0 = f_b / k_s
+    k_se = 1.0 / (1.0 / k_s + 1.0 / k_i) + k_t
+    for x in (0.0, 5e-6, 20e-6):
+        e = (u * f_b + k_i * x) / (k_s + k_i)
+        load = k_i * (e - x) - k_t * x
+        assert float(stack.stack_load(x, d0, u, k_se, k_t)) == pytest.approx(load, rel=1e-12, abs=1e-9)
+    # the unloaded stroke without preload springs is the ceramic's whatever the bond layers;
+    # the blocked force falls by k_i / (k_s + k_i)
+    k_bare = k_se - k_t
+    assert float(stack.stack_load(d0 * u, d0, u, k_bare, 0.0)) == pytest.approx(0.0, abs=1e-9)
+    assert float(stack.stack_load(0.0, d0, 1.0, k_se, k_t)) == pytest.approx(f_b * k_i / (k_s + k_i))
+
+
+def test_effective_blocked_force_is_below_the_ceramics():
+    fb = P.stack_blocked_stress_Pa * geometry.stack_area_m2(P)
+    kw = _stiffness_args()
+    coef = stack.stiffness_polynomial(fb, **kw)
+    f_eff = float(stack.effective_blocked_force(coef, fb, kw["ceramic_N_per_m"], kw["springs_N_per_m"]))
+    k_i = kw["k_i0_N_per_m"] + kw["k_i1_per_m"] * kw["preload_N"]
+    want = fb * k_i / (kw["ceramic_N_per_m"] + k_i)
+    assert f_eff == pytest.approx(want, rel=5e-3)
+    assert f_eff < fb

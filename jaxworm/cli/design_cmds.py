@@ -110,7 +110,7 @@ def register(sub) -> None:
                        "residuals. --make-data writes such a CSV from the model itself instead.")
     p.add_argument("--data", type=Path, default=None, metavar="F.csv", help="measured data to fit")
     p.add_argument("--params", default=None, metavar="LIST",
-                   help="comma-separated Design fields to fit (default husm_drive_level,husm_speed_level,"
+                   help="comma-separated Design fields to fit (default husm_free_speed_rpm,"
                    "bond_layer_stiffness_N_per_m)")
     p.add_argument("--start", action="append", default=[], metavar="FIELD=VALUE", help="starting value (repeatable)")
     p.add_argument("--iterations", type=positive_int, default=12, metavar="K")
