@@ -88,8 +88,10 @@ def _slot_plugin(slots):
 
 
 def _platform_here() -> str:
-    env = os.environ.get("CUDA_VISIBLE_DEVICES", "")
-    return "gpu" if env not in ("", "-1") else "cpu"
+    """In a worker: the kind of device its jax computes on ("cpu" or "gpu")."""
+    import jax
+
+    return "gpu" if jax.default_backend() in ("gpu", "cuda", "rocm") else "cpu"
 
 
 class DaskExecutor:
