@@ -355,3 +355,28 @@ def test_package_data_covers_every_spec():
     shipped = {p for g in globs for p in package.glob(g)}
     assert set((package / "specs").glob("*.toml")) <= shipped
     assert {p.stem for p in shipped} >= {"grid9", "fig11", "fig14b", "fig15"}
+
+
+@pytest.mark.slow
+def test_specs_are_found_by_name_from_an_installed_wheel(tmp_path):
+    import os
+
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "dist"),
+                            str(ROOT)], capture_output=True, text=True)
+    if built.returncode != 0:
+        if os.environ.get("CI"):
+            pytest.fail(built.stderr)
+        pytest.skip(f"cannot build a wheel here (build isolation needs the package index): {built.stderr[-200:]}")
+    wheel = next((tmp_path / "dist").glob("jaxworm-*.whl"))
+    target = tmp_path / "site"  # a plain (not editable) install of the wheel, first on the path
+    out = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target),
+                          str(wheel)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    code = ("import jaxworm, jaxworm.sweep_spec as s; p = s.find_spec('grid9'); "
+            "print(jaxworm.__file__); print(p); print(s.load_spec(p).n_designs, len(s.paper_specs()))")
+    env = dict(os.environ, PYTHONPATH=str(target))
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    where, spec, counts = out.stdout.split("\n")[:3]
+    assert where.startswith(str(target)) and spec.startswith(str(target))  # the installed copy, not the checkout
+    assert counts == "26244 9"

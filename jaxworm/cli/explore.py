@@ -45,10 +45,15 @@ def sweep_grid(args, spec, *, config, grid, refine, store, workers, settling) ->
     budget = run_budget(cases, spec.loads_N, spec.direction, grid, refine, config, settling,
                         chunk_points=args.chunk_points)
     print(f"sweep {spec.name} ({spec.kind}): {describe_budget(budget)}", flush=True)
+    extra = {}
+    if hasattr(args, "executor"):  # --executor local|dask and --scheduler, as for one-factor sweeps
+        from jaxworm.executors import executor_from_args
+
+        extra["executor"] = executor_from_args(args)
     t0 = time.perf_counter()
     res = sw.run_sweep(cases, spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
                        chunk_points=args.chunk_points, workers=workers, store=store,
-                       progress=Progress(f"sweep {spec.name}"), settling=settling)
+                       progress=Progress(f"sweep {spec.name}"), settling=settling, **extra)
     wall = time.perf_counter() - t0
     frame = spec.frame(res)
     meta = sweep_provenance(spec, config=config, grid=grid, refine=refine, settling=settling, workers=workers,
