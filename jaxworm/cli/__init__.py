@@ -14,7 +14,7 @@ import os
 import sys
 
 #: Modules that register sub-commands, in the order ``--help`` lists them.
-COMMAND_MODULES = ["run", "validate", "sweep", "design_cmds", "explore"]
+COMMAND_MODULES = ["run", "validate", "sweep", "design_cmds", "explore", "uncertainty"]
 
 
 def _use_all_cores() -> None:

@@ -1,0 +1,77 @@
+"""``jaxworm uncertainty``: prediction bands and the robustness of the paper's findings (jaxworm.uncertainty)."""
+
+from __future__ import annotations
+
+import csv
+import time
+from pathlib import Path
+
+from ._common import UsageError, frequencies_arg, nonnegative_float, nonnegative_int, output_folder, positive_int
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "uncertainty", help="draw the estimated parameters jointly: speed-load bands and findings' robustness",
+        description="Draw every [est.] parameter of the prototype jointly (scrambled Sobol', N a power of two) "
+        "and write DIR/bands.csv (5/50/95 %% speed and power density per load), DIR/bands.png, "
+        "DIR/findings.csv (for each section-5 finding of the paper, the fraction of drawn models where it "
+        "holds), DIR/runs.csv (every run) and DIR/samples.csv (every drawn model).")
+    p.add_argument("--samples", type=positive_int, required=True, metavar="N",
+                   help="number of drawn models, a power of two (e.g. 256)")
+    p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="scrambling seed (default 0)")
+    p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
+                   help="coarse frequency grid of each peak search in Hz (default 60,95,150,235)")
+    p.add_argument("--refine", type=nonnegative_int, default=2, metavar="K",
+                   help="frequencies added around each coarse peak (default 2)")
+    p.add_argument("--settle", type=nonnegative_float, default=0.4, metavar="S",
+                   help="simulated seconds of settling before speed is measured (default 0.4)")
+    p.add_argument("--measure-periods", type=positive_int, default=4, metavar="K",
+                   help="even number of drive periods over which speed is measured (default 4)")
+    p.set_defaults(func=run)
+
+
+def _write(path: Path, rows, columns) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def run(args) -> int:
+    n = args.samples
+    if n & (n - 1):
+        raise UsageError(f"--samples must be a power of two (Sobol' balance), got {n}")
+    if args.measure_periods % 2:
+        raise UsageError("--measure-periods must be even")
+    from jaxworm import uncertainty as unc
+    from jaxworm.plotting_uncertainty import MEASURED_POWER_DENSITY, speed_load_band
+    from jaxworm.simulate import RunConfig
+
+    config = RunConfig(settle_s=args.settle, n_measure=args.measure_periods)
+    grid = unc.GRID_HZ if args.frequencies is None else tuple(args.frequencies)
+    t0 = time.perf_counter()
+    res = unc.study(n, seed=args.seed, config=config, grid_Hz=grid, refine_points=args.refine)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    _write(out / "bands.csv", res.bands, unc.BAND_COLUMNS)
+    _write(out / "findings.csv", res.findings, unc.FINDING_COLUMNS)
+    _write(out / "runs.csv", res.runs, ("model", "factor", "value", "load_N", "speed_mm_s",
+                                        "power_density_W_per_kg", "status"))
+    models = unc.draw(n, seed=args.seed)
+    fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
+    _write(out / "samples.csv", [{"model": i, **{f: float(getattr(m, f)) for f in fields}}
+                                 for i, m in enumerate(models)], ["model", *fields])
+    speed_load_band(res.bands, out / "bands.png", title=f"prototype, {n} drawn models")
+    load, measured = MEASURED_POWER_DENSITY
+    inside = unc.band_contains(res.bands, load, measured) if load in [r["load_N"] for r in res.bands] else None
+    print(f"{n} models, {len(res.runs)} runs in {time.perf_counter() - t0:.0f} s; wrote {out}/bands.csv, "
+          f"findings.csv, runs.csv, samples.csv, bands.png")
+    for row in res.bands:
+        print(f"  {row['load_N']:5.0f} N: speed {row['speed_p5_mm_s']:.2f} / {row['speed_p50_mm_s']:.2f} / "
+              f"{row['speed_p95_mm_s']:.2f} mm/s, power density {row['power_density_p5_W_per_kg']:.2f} / "
+              f"{row['power_density_p50_W_per_kg']:.2f} / {row['power_density_p95_W_per_kg']:.2f} W/kg")
+    print(f"measured {measured} W/kg at {load:g} N inside the 5..95 % band: {inside}")
+    for row in res.findings:
+        print(f"  Fig. {row['figure']}: {row['fraction_holding']:.2f} of {row['models']} models: {row['finding']}")
+    return 0
