@@ -380,3 +380,19 @@ def test_specs_are_found_by_name_from_an_installed_wheel(tmp_path):
     where, spec, counts = out.stdout.split("\n")[:3]
     assert where.startswith(str(target)) and spec.startswith(str(target))  # the installed copy, not the checkout
     assert counts == "26244 9"
+
+
+def test_grid_resumes_after_an_interruption(tiny_run, tmp_path):
+    from jaxworm import sweep as sw
+    from jaxworm.tables import read_table
+
+    spec_file, pq, _ = tiny_run
+    spec = load_spec(spec_file)
+    kw = dict(grid=spec.grid_Hz, refine_points=spec.refine_points, config=spec.run_config(sw.SWEEP_CONFIG),
+              settling=spec.settling(), chunk_points=1, workers=1, store=tmp_path / "parts")
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, stop_after=2, **kw)
+    res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, **kw)
+    assert res.info["chunks_resumed"] == 2 and res.info["chunks_computed"] == 2
+    whole, _ = read_table(pq)  # the uninterrupted run of the command line
+    pd.testing.assert_frame_equal(spec.frame(res), whole)
