@@ -161,6 +161,8 @@ def compare_with_optimum(frame, optimum: dict) -> dict:
     pd_grid = float(best[RESPONSE])
     pd_opt = float(opt.get("power_density_W_per_kg", float("nan")))
     agree = sum(r["same_side"] for r in per_factor)
+    same_mat = at[at["tube_material"].astype(str) == opt_material] if "tube_material" in at.columns else at
+    pd_same_mat = float(same_mat[RESPONSE].max()) if len(same_mat) else float("nan")
     return {
         "load_N": load,
         "grid_best_power_density_W_per_kg": pd_grid,
@@ -168,6 +170,7 @@ def compare_with_optimum(frame, optimum: dict) -> dict:
         "optimum_over_grid": pd_opt / pd_grid if pd_grid > 0 else float("nan"),
         "optimum_gain_percent": 100.0 * (pd_opt / pd_grid - 1.0) if pd_grid > 0 else float("nan"),
         "optimum_beats_grid": bool(pd_opt > pd_grid),
+        "grid_best_in_optimum_material_W_per_kg": pd_same_mat,
         "grid_best_material": grid_material,
         "optimum_material": opt_material,
         "same_material": grid_material == opt_material,

@@ -284,6 +284,7 @@ def test_report_best_designs_and_the_optimum(tmp_path):
     assert c["grid_best_power_density_W_per_kg"] == pytest.approx(4.9)
     assert c["optimum_gain_percent"] == pytest.approx(100 * (5.5 / 4.9 - 1))
     assert c["optimum_beats_grid"] and c["same_material"]
+    assert c["grid_best_in_optimum_material_W_per_kg"] == pytest.approx(4.9)
     # the stator: raised in the grid's best, lowered by the optimum -- another family
     assert not c["same_family"] and c["factors_same_side"] == 7
     assert c["outside_grid"] == ["stack_length"]
