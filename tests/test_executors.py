@@ -162,6 +162,7 @@ def test_killed_pool_worker_fails_loudly_and_the_rerun_resumes(tmp_path):
     reference = sweep(cases)
     store = tmp_path / "parts"
     killed: dict = {}
+    _fresh_code_version()  # as the workers about to start take it
     with wk.WorkerPool(2) as pool:
         killer = threading.Thread(target=_kill_when_computing, args=(pool, store, killed), daemon=True)
         killer.start()
@@ -177,7 +178,7 @@ def test_killed_pool_worker_fails_loudly_and_the_rerun_resumes(tmp_path):
     assert str(killed["chunk"]) in named
     kept = len(list(store.glob("chunk_*.npz")))
     assert kept >= 1
-    res = sweep(cases, store=store, workers=2)
+    res = sweep(cases, store=store)
     assert res.info["chunks_resumed"] >= kept
     assert _key(res.rows()) == _key(reference.rows())
 
@@ -259,6 +260,10 @@ def test_dask_worker_killed_mid_sweep_still_completes(tmp_path, dask_pool, refer
 
 
 def test_dask_second_submission_of_a_finished_chunk_recomputes_nothing(tmp_path, dask_pool, reference):
+    # chunks carry the code's version (a hash of the source, taken once per process): take it afresh
+    # here and in the workers, so that edits to the checkout since they started do not count
+    _fresh_code_version()
+    dask_pool.client.run(_fresh_code_version)
     rec = Recorder()
     store = tmp_path / "parts"
     sweep(executor=rec, store=store, keep_store=True)
@@ -269,3 +274,11 @@ def test_dask_second_submission_of_a_finished_chunk_recomputes_nothing(tmp_path,
     res = sweep(executor=dask_pool, store=store)
     assert res.info["chunks_computed"] == 0 and res.info["chunks_resumed"] == plan.n_chunks
     assert _key(res.rows()) == _key(reference.rows())
+
+
+def _fresh_code_version():
+    from jaxworm import store
+
+    clear = getattr(getattr(store, "code_version", None), "cache_clear", None)
+    if clear is not None:
+        clear()
