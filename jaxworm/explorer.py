@@ -1,8 +1,9 @@
 """A self-contained HTML page to explore a table of designs: parallel coordinates, filters, a table.
 
 :func:`write_explorer` reads any result table jaxworm writes -- a one-factor sweep (``factor``,
-``factor_value`` columns), a multi-factor grid (a column per factor) or the samples of
-``sensitivity`` (a column per factor and ``power_density_W_per_kg_<load>N`` per load) -- turns it
+``factor_value`` columns), a multi-factor grid (a column per factor), the samples of
+``sensitivity`` (a column per factor and ``power_density_W_per_kg_<load>N`` per load) or the runs
+of ``uncertainty`` (``model``, ``factor``, ``value`` per run; the model an axis of its own) -- turns it
 into one long table (:func:`explorer_table`: a row per design and load, a column per factor that
 varies) and writes one HTML file with plotly's JavaScript inlined, so it opens without a network:
 
@@ -35,6 +36,8 @@ RESULT_AXES = ("best_frequency_Hz", "speed_mm_s", "mass_kg", RESPONSE)
 MAX_TABLE_ROWS = 300
 #: A factor axis with at most this many distinct values gets a tick at each of them.
 MAX_TICKS = 12
+#: A text column with at most this many values is an axis of its own (categories).
+MAX_CATEGORIES = 30
 
 _LABELS = {
     "best_frequency_Hz": "best frequency (Hz)",
@@ -56,19 +59,22 @@ def explorer_table(frame):
     import pandas as pd
 
     cols = set(frame.columns)
-    if {"factor", "factor_value", "load_N", RESPONSE} <= cols:  # one-factor sweeps (several may be stacked)
+    value = "factor_value" if "factor_value" in cols else "value"
+    if {"factor", value, "load_N", RESPONSE} <= cols:  # one-factor sweeps (stacked ones; uncertainty's runs)
+        frame = frame.copy()
+        frame["factor"] = frame["factor"].fillna("").astype(str)
         named = [f for f in FACTOR_NAMES if f in set(frame["factor"])]
-        if not named:
+        if not named and set(frame["factor"]) != {""}:
             raise ValueError(f"the sweep table names no known design factor: {sorted(set(frame['factor']))}")
         out = pd.DataFrame(index=frame.index)
-        for f in named:
+        for f in named:  # a row's own factor at its value, every other at the prototype's
             own = frame["factor"] == f
             if f == "tube_material":
-                out[f] = np.where(own, frame["factor_value"].astype(str), DEFAULT_MATERIAL)
+                out[f] = np.where(own, frame[value].astype(str), DEFAULT_MATERIAL)
             else:
-                out[f] = np.where(own, pd.to_numeric(frame["factor_value"], errors="coerce"), 1.0)
+                out[f] = np.where(own, pd.to_numeric(frame[value], errors="coerce"), 1.0)
         for c in frame.columns:
-            if c not in ("factor", "factor_value"):
+            if c not in ("factor", value):
                 out[c] = frame[c]
         return out.reset_index(drop=True)
     per_load = sorted({float(m.group(1)) for c in cols if (m := re.fullmatch(rf"{RESPONSE}_([\d.]+)N", c))})
@@ -110,19 +116,26 @@ def _is_prototype(frame) -> np.ndarray:
 
 def page_data(table, title: str) -> dict:
     """What the page's script draws, as JSON-able data (see :func:`write_explorer`)."""
+    from pandas import api
+
+    pd_api = api.types
     factors = [f for f in FACTOR_NAMES if f in table.columns]
     varying = [f for f in factors if table[f].nunique(dropna=True) > 1]
+    # other columns that tell designs apart (a drawn model's number, a sample id), as axes after the factors
+    known = {*FACTOR_NAMES, *RESULT_AXES, "load_N", "status", "direction", "power_W", "prototype"}
+    extra = [c for c in table.columns if c not in known and table[c].nunique(dropna=True) > 1
+             and (pd_api.is_numeric_dtype(table[c]) or table[c].nunique() <= MAX_CATEGORIES)]
     held = {f: (str(table[f].iloc[0]) if f == "tube_material" else _num(table[f].iloc[0]))
             for f in factors if f not in varying}
     results = [k for k in RESULT_AXES if k in table.columns and table[k].notna().any()]
     if RESPONSE not in results:
         raise ValueError(f"the table has no {RESPONSE} values")
     axes = []
-    for key in [*varying, *results]:
+    for key in [*varying, *extra, *results]:
         a = {"key": key, "label": _label(key)}
-        if key == "tube_material":
+        if key == "tube_material" or not pd_api.is_numeric_dtype(table[key]):
             cats = sorted(table[key].astype(str).unique(), key=lambda m: (m != DEFAULT_MATERIAL, m))
-            a.update(kind="cat", categories=cats, proto=DEFAULT_MATERIAL)
+            a.update(kind="cat", categories=cats, proto=DEFAULT_MATERIAL if key == "tube_material" else None)
         else:
             v = table[key].to_numpy(float)
             v = v[np.isfinite(v)]

@@ -327,6 +327,15 @@ def test_explorer_reads_sweeps_samples_and_grids():
     grid = page_data(explorer_table(synthetic_table()), "g")
     assert not grid["has_prototype"]  # the stator never is 1.0 there
     assert [a["key"] for a in grid["axes"]][:4] == ["tube_material", "thread_lead", "stack_length", "stator_diameter"]
+    # uncertainty's runs: a drawn model's number, then a factor and its value per run ("" for the prototype)
+    runs = pd.DataFrame({"model": [0, 0, 1, 1], "factor": ["", "stack_length", "", "stack_length"],
+                         "value": [1.0, 1.4, 1.0, 1.4], "load_N": 500.0, "speed_mm_s": [2.0, 2.5, 1.8, 2.4],
+                         "power_density_W_per_kg": [1.2, 1.5, 1.1, 1.4], "status": "ok"})
+    t = explorer_table(runs)
+    assert list(t["stack_length"]) == [1.0, 1.4, 1.0, 1.4]
+    data = page_data(t, "u")
+    assert [a["key"] for a in data["axes"]] == ["stack_length", "model", "speed_mm_s", "power_density_W_per_kg"]
+    assert data["by_load"]["500"]["prototype"] == [True, False, True, False]
     with pytest.raises(ValueError, match="not a jaxworm result table"):
         explorer_table(pd.DataFrame({"x": [1]}))
 
