@@ -141,7 +141,8 @@ def register(sub) -> None:
                        description="Write one HTML file (no network needed to open it) with a parallel-"
                        "coordinates view of every design coloured by power density, brushing on any axis, a "
                        "load selector, a table of the selected designs and the prototype marked. Reads the "
-                       "tables of sweep (one- or multi-factor, .csv or .parquet) and sensitivity's samples.csv.")
+                       "tables of sweep (one- or multi-factor, .csv or .parquet), sensitivity's samples.csv and "
+                       "uncertainty's runs.csv.")
     p.add_argument("results", type=_existing, metavar="RESULTS", help="result table (.parquet or .csv)")
     p.add_argument("--out", type=output_path, required=True, metavar="F.html", help="page to write")
     p.add_argument("--title", default=None, help="page title (default: from the table)")
