@@ -406,3 +406,18 @@ def test_grid_resumes_after_an_interruption(tiny_run, tmp_path):
     assert res.info["chunks_resumed"] == 2 and res.info["chunks_computed"] == 2
     whole, _ = read_table(pq)  # the uninterrupted run of the command line
     pd.testing.assert_frame_equal(spec.frame(res), whole)
+
+
+def test_one_factor_sweep_as_parquet(tmp_path):
+    from jaxworm.cli import main
+    from jaxworm.sweep import CSV_COLUMNS
+    from jaxworm.tables import read_table
+
+    spec = tmp_path / "one.toml"
+    spec.write_text('name = "one"\nfactor = "stack_length"\nvalues = [0.8, 1.2]\nloads_N = [500]\n'
+                    + TINY_SPEC[TINY_SPEC.index("[frequencies]"):])
+    out = tmp_path / "one.parquet"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-plot"]) == 0
+    frame, meta = read_table(out)
+    assert list(frame.columns) == list(CSV_COLUMNS) and list(frame["factor_value"]) == [0.8, 1.2]
+    assert meta["spec"]["factor"] == "stack_length" and meta["settings"]["refine_points"] == 0
