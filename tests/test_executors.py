@@ -188,7 +188,10 @@ def test_pool_workers_exit_when_their_parent_dies(tmp_path):
         import sys, time
         from jaxworm.workers import WorkerPool
         pool = WorkerPool(2)
-        print(" ".join(map(str, pool.wait_ready())), flush=True)
+        pids = pool.wait_ready()
+        busy = [pool._ex.submit(time.sleep, 120) for _ in pids]  # workers busy when the parent dies
+        time.sleep(1)
+        print(" ".join(map(str, pids)), flush=True)
         time.sleep(600)
     """)
     parent = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE, text=True)
