@@ -370,9 +370,14 @@ def test_package_data_covers_every_spec():
 @pytest.mark.slow
 def test_specs_are_found_by_name_from_an_installed_wheel(tmp_path):
     import os
+    import shutil
 
+    src = tmp_path / "src"  # a copy, so the build leaves nothing in the checkout
+    shutil.copytree(ROOT / "jaxworm", src / "jaxworm", ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "dist"),
-                            str(ROOT)], capture_output=True, text=True)
+                            str(src)], capture_output=True, text=True)
     if built.returncode != 0:
         if os.environ.get("CI"):
             pytest.fail(built.stderr)
