@@ -353,18 +353,19 @@ def grid_report(results, out, *, optimum=None, top: int = 10, threshold: float =
 
     Writes ``main_effects.csv``, ``interactions.csv``, ``best_designs.csv``, ``best_by_material.csv``,
     ``comparison.json`` (with an optimum), ``main_effects.png``, ``interactions.png`` and
-    ``report.md``. ``optimum``: a ``jaxworm optimize`` JSON file to compare with; None takes
+    ``report.md``; each CSV has its provenance (with the grid's own) in ``F.csv.meta.json``.
+    ``optimum``: a ``jaxworm optimize`` JSON file to compare with; None takes
     ``results/optimize/optimize_500N.json`` when it exists (as in this repository), else no comparison.
     """
     import pandas as pd
 
-    from .tables import read_table
+    from .tables import provenance, read_table, write_table
 
-    source = "table"
+    source, source_meta = "table", {}
     if isinstance(results, pd.DataFrame):
         frame = results
     else:
-        frame, _ = read_table(results)
+        frame, source_meta = read_table(results)
         source = str(results)
     missing = [c for c in ("load_N", RESPONSE, "status") if c not in frame.columns]
     if missing:
@@ -388,10 +389,12 @@ def grid_report(results, out, *, optimum=None, top: int = 10, threshold: float =
                 comparison = compare_with_optimum(frame, _read_json(default))
             except ValueError:
                 comparison = None
-    effects.to_csv(out / "main_effects.csv", index=False, float_format="%.6g")
-    inter.to_csv(out / "interactions.csv", index=False, float_format="%.6g")
-    best.to_csv(out / "best_designs.csv", index=False, float_format="%.6g")
-    by_mat.to_csv(out / "best_by_material.csv", index=False, float_format="%.6g")
+    meta = provenance({"source": source, "top": top, "threshold": threshold, "bins": 3,
+                       "optimum": None if optimum is None else str(optimum)})
+    meta["source_provenance"] = source_meta  # how the grid itself was made
+    for name, table in (("main_effects", effects), ("interactions", inter), ("best_designs", best),
+                        ("best_by_material", by_mat)):
+        write_table(table, out / f"{name}.csv", meta, float_format="%.6g")
     if comparison is not None:
         (out / "comparison.json").write_text(json.dumps(comparison, indent=1) + "\n")
     main_effect_figure(effects, out / "main_effects.png")

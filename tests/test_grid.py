@@ -292,6 +292,8 @@ def test_report_best_designs_and_the_optimum(tmp_path):
     for name in ("main_effects.csv", "interactions.csv", "best_designs.csv", "best_by_material.csv",
                  "comparison.json", "report.md"):
         assert (tmp_path / "rep" / name).stat().st_size > 0
+    meta = json.loads((tmp_path / "rep" / "interactions.csv.meta.json").read_text())
+    assert meta["settings"]["threshold"] == 0.05 and meta["settings"]["top"] == 3 and meta["jaxworm_version"]
     for name in ("main_effects.png", "interactions.png"):
         assert (tmp_path / "rep" / name).read_bytes()[:4] == b"\x89PNG"
 
