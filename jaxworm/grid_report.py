@@ -176,7 +176,9 @@ def compare_with_optimum(frame, optimum: dict) -> dict:
         "same_material": grid_material == opt_material,
         "factors_same_side": int(agree),
         "same_family": bool(agree == len(per_factor) and grid_material == opt_material),
-        "outside_grid": [r["factor"] for r in per_factor if not r["optimum_inside_grid"]],
+        "outside_grid": [r["factor"] for r in per_factor
+                         if not r["optimum_inside_grid"] and r["grid_max"] > r["grid_min"]],
+        "held_in_grid": [r["factor"] for r in per_factor if r["grid_max"] == r["grid_min"]],
         "factors": per_factor,
         "grid_best_frequency_Hz": float(best.get("best_frequency_Hz", float("nan"))),
         "grid_best_settings": " ".join(f"--set {f}={float(best[f]):g}" for f in CONTINUOUS_FACTORS if f in best.index)
@@ -332,8 +334,9 @@ def _write_markdown(rep: GridReport, source: str, path: Path) -> None:
                  f"optimum {'beats' if c['optimum_beats_grid'] else 'does not beat'} the grid by "
                  f"{c['optimum_gain_percent']:+.1f} %. {c['factors_same_side']} of {len(c['factors'])} factors move "
                  f"the same way from 1.0; same material: {'yes' if c['same_material'] else 'no'}; same design family: "
-                 f"{'yes' if c['same_family'] else 'no'}. Optimum outside the grid's range: "
-                 f"{', '.join(c['outside_grid']) or 'none'}.", "",
+                 f"{'yes' if c['same_family'] else 'no'}. Optimum outside the range the grid varies: "
+                 f"{', '.join(c['outside_grid']) or 'none'}; factors the grid holds: "
+                 f"{', '.join(c['held_in_grid']) or 'none'}.", "",
                  f"Re-simulate the grid's best: `jaxworm performance --loads {c['load_N']:g} "
                  f"{c['grid_best_settings']} --out F.csv`", "",
                  _markdown(__import__("pandas").DataFrame(c["factors"]),

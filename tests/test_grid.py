@@ -287,7 +287,9 @@ def test_report_best_designs_and_the_optimum(tmp_path):
     assert c["grid_best_in_optimum_material_W_per_kg"] == pytest.approx(4.9)
     # the stator: raised in the grid's best, lowered by the optimum -- another family
     assert not c["same_family"] and c["factors_same_side"] == 7
-    assert c["outside_grid"] == ["stack_length"]
+    assert c["outside_grid"] == ["stack_length"]  # 1.25 beyond the grid's 1.2; the held factors are not "outside"
+    assert c["held_in_grid"] == ["coupler_wire_diameter", "housing_thickness", "nut_support_thickness",
+                                 "nut_diameter", "stack_diameter"]
     assert "--set stack_length=1.2" in c["grid_best_settings"] and "tube_material=2A12" in c["grid_best_settings"]
     for name in ("main_effects.csv", "interactions.csv", "best_designs.csv", "best_by_material.csv",
                  "comparison.json", "report.md"):
