@@ -10,15 +10,14 @@ kernels in its own workers, as a user's first run does) with ``--workers`` worke
 * ``dask``: :class:`jaxworm.executors.DaskExecutor` starting a ``LocalCluster`` (single-threaded
   worker processes, pinned the same way).
 
-Reported per executor: start-up (the executor's processes up; the local pool's workers compile
-during the sweep's planning, the Dask workers at their first chunk), the sweep's wall time, the wall
-time end to end, and the *overhead per chunk*: worker time not spent inside
-:func:`jaxworm.workers.compute_chunk` (workers x compute phase - the sum of the chunks' own
-seconds) over the number of chunks, which includes each worker's first compilation and any idle
-tail. For Dask also the round trip of an empty task (submit to result, one at a time). The rows of
-the two runs are compared: they must be equal. Results go to ``results/benchmarks/scale.md`` (or
-``--out``) with the machine, ``uptime`` before and after, and the load average, since the machine
-may be shared with other work.
+Reported per executor: start-up (its worker processes up and connected), the sweep's wall time
+(each worker compiles its kernels in its first chunk), the wall time end to end, and the *overhead
+per chunk*: worker time not spent inside :func:`jaxworm.workers.compute_chunk` (workers x compute
+phase - the sum of the chunks' own seconds) over the number of chunks, which is sending,
+scheduling, collecting and the idle tail at the end. For Dask also the round trip of an empty task
+(submit to result, one at a time). The rows of the two runs are compared: they must be equal.
+Results go to ``results/benchmarks/scale.md`` (or ``--out``) with the machine, ``uptime`` before
+and after, and the load average, since the machine may be shared with other work.
 """
 
 from __future__ import annotations
@@ -156,7 +155,8 @@ def main(argv=None) -> int:
         f"{'yes' if same else 'NO'}.",
         "",
         "Overhead per chunk: worker time not spent inside `compute_chunk` (workers x compute phase - the chunks' "
-        "own seconds) over the chunks; it includes each worker's first compilation and the idle tail at the end.",
+        "own seconds) over the chunks: sending, scheduling, collecting and the idle tail at the end (each worker's "
+        "first compilation is inside its first chunk's seconds).",
     ]
     text = "\n".join(lines) + "\n"
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -34,6 +34,12 @@ from .design import Design
 KERNEL_BATCH = {"cpu": 128, "gpu": 16384}
 
 
+# Several processes share a GPU (the command's own and its workers): none may take the whole of its
+# memory, as JAX does by default when it first uses a GPU. Set before this process's jax starts its
+# backend; an explicit setting is kept.
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
+
 def available_cores() -> list[int]:
     """The cores this process may run on."""
     if hasattr(os, "sched_getaffinity"):

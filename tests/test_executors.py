@@ -260,6 +260,9 @@ def test_dask_worker_killed_mid_sweep_still_completes(tmp_path, dask_pool, refer
     assert _key(res.rows()) == _key(reference.rows())
     assert not res.info["chunk_workers"][killed["chunk"]].endswith(f":{killed['pid']}")  # rescheduled
     client.wait_for_workers(2, timeout=120)
+    cores = wk.available_cores()
+    if len(cores) >= 2:  # the restarted worker is pinned again, each worker to a core of its own
+        assert sorted(client.run(_affinity).values()) == [[c] for c in cores[:2]]
 
 
 def test_dask_second_submission_of_a_finished_chunk_recomputes_nothing(tmp_path, dask_pool, reference):
@@ -285,3 +288,7 @@ def _fresh_code_version():
     clear = getattr(getattr(store, "code_version", None), "cache_clear", None)
     if clear is not None:
         clear()
+
+
+def _affinity():
+    return sorted(os.sched_getaffinity(0))
