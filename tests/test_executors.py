@@ -292,3 +292,15 @@ def _fresh_code_version():
 
 def _affinity():
     return sorted(os.sched_getaffinity(0))
+
+
+def test_cli_refuses_a_scheduler_without_dask(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "s"\nfactor = "stack_length"\nvalues = [0.9, 1.1]\nloads_N = [500]\n'
+                    '[frequencies]\ngrid_Hz = [120, 180]\n')
+    out = tmp_path / "o.csv"
+    proc = subprocess.run([sys.executable, "-m", "jaxworm", "sweep", str(spec), "--executor", "local", "--scheduler",
+                           "tcp://127.0.0.1:1", "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "--scheduler needs --executor dask" in proc.stderr
+    assert not out.exists()
