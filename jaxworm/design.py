@@ -64,7 +64,7 @@ class Design:
     stack_stroke_slope_per_Hz: float = 1.2e-3  # [est.]
     stack_preload_N: float = 300.0  # [est.] ~10% of the blocked force, usual stack preload
     preload_spring_stiffness_N_per_m: float = 1.0e6  # [est.] tension springs, soft against the stack
-    bond_layer_stiffness_N_per_m: float = 4.0e7  # fit (scripts/calibrate_prototype.py); k_i unloaded, stack.py
+    bond_layer_stiffness_N_per_m: float = 3.54e7  # fit (scripts/calibrate_prototype.py); k_i unloaded, stack.py
     bond_layer_stiffening_per_m: float = 2.0e4  # [est.] dk_i/dP (N/m per N): 1e4..4e4 (Fig. 6b's stiffening shape)
     stack_cap_mass_kg: float = 5e-3  # [est.] steel end cap
     stack_damping_ratio: float = 0.05  # [est.] PZT mechanical Q ~10 in a stack with bond layers
@@ -102,8 +102,8 @@ class Design:
     stator_diameter_mm: float = 42.0  # [est.] 40..45 mm fits the 49 mm outer diameter (MODEL.md)
     husm_stall_torque_Nm: float = 0.10  # [est.] 0.07..0.20 N m: half to all of the 0.2 N m above
     husm_rated_torque_Nm: float = 0.06  # [est.] 0.6 T_b: the USR60 rates half its maximum torque
-    husm_rated_speed_rpm: float = 77.0  # [est.] 0.75 n_f: a USM's curve bends above the straight line
-    husm_free_speed_rpm: float = 102.0  # fit (scripts/calibrate_prototype.py); 60..250 r/min in catalogues
+    husm_rated_speed_rpm: float = 86.0  # [est.] 0.75 n_f: a USM's curve bends above the straight line
+    husm_free_speed_rpm: float = 114.6  # fit (scripts/calibrate_prototype.py); 60..250 r/min in catalogues
     husm_reference_stator_diameter_mm: float = 42.0  # the stator the four husm_* values describe
     husm_rotor_inertia_coefficient: float = 0.25  # [est.] J_m = c M_u (0.35 Du)^2: rotor ring share
     coupler_wire_diameter_m: float = 1.0e-3  # [est.] music wire torsion spring

@@ -1,15 +1,19 @@
-"""The prototype's calibration targets and how the model is measured against them.
+"""The prototype's calibration targets, the two values fitted to them, and the rest as predictions.
 
 Targets (paper sections 2 and 4, with the accepted bands of the project): total mass, peak speed over
 frequency at 500 N, load of peak power, stall load, peak frequency at 500 N and the per-period
-slip-back of the 135 Hz transient at the rated load (Fig. 10a). ``scripts/calibrate_prototype.py``
-prints them beside the model's values and searches the calibrated parameters; the test suite checks
-the bands.
+slip-back of the 135 Hz transient at the rated load (Fig. 10a).
+
+What is fitted (:data:`FITTED`): two values the paper measured but does not print, each to one
+target at its band's centre -- the motors' free speed (Fig. 8) to the speed at 500 N, and the stack's
+bond-layer stiffness (Fig. 6a/b) to the stall load. The mass is closed by construction (the
+miscellaneous mass, :mod:`jaxworm.prototype`). Every other target -- the load of peak power, the
+peak frequency, the slip-back, and the power density beside the paper's 1.34 W/kg -- is a
+*prediction* of the physics. ``scripts/calibrate_prototype.py`` prints each with its role, and
+``--fit`` solves the two fits (:func:`fit`); the test suite checks the bands.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import jax
 import numpy as np
@@ -33,13 +37,61 @@ TARGETS = {
     "slip-back per period at 135 Hz, 500 N (um)": (0.1, np.inf, None),
 }
 
-#: The last stage of the search (earlier stages, coarser and wider, settled the stroke slope at
-#: 1.2e-3 /Hz -- weakly identified between 0.3e-3 and 1.8e-3 -- and showed that a full-speed motor
-#: jacks light loads and puts peak power below 400 N).
-SEARCH = {
-    "husm_free_speed_rpm": (85.0, 102.0, 120.0),
-    "bond_layer_stiffness_N_per_m": (3e7, 4e7, 5e7),
+#: The fitted values and the target each is fitted to (at the centre of that target's band).
+FITTED = {
+    "husm_free_speed_rpm": "peak speed at 500 N (mm/s)",
+    "bond_layer_stiffness_N_per_m": "stall load (N)",
 }
+#: Targets no parameter is fitted to: the model predicts them.
+PREDICTED = ("load of peak power (N)", "peak frequency at 500 N (Hz)", "slip-back per period at 135 Hz, 500 N (um)")
+
+
+def role(target: str) -> str:
+    """``fit: FIELD``, ``closed by construction`` or ``prediction`` for a target."""
+    for field, t in FITTED.items():
+        if t == target:
+            return f"fit: {field}"
+    return "closed by construction" if target == "total mass (kg)" else "prediction"
+
+
+def fit(base, iterations: int = 3, step: float = 0.1, log=print):
+    """Damped Newton steps in log space on the two fitted values, each to its target's centre.
+
+    Each step measures the design and the design with each fitted value raised by ``step`` (relative)
+    in one batched run: a 2 x 2 Jacobian of (log target) in (log value). A step changes no value by
+    more than 20 % (the stall load responds to the bond layers only weakly and through a 50 N load
+    grid, so an undamped step overshoots), and the fit stops once every target lies within a quarter
+    of its band's width of the centre. Returns the fitted design.
+    """
+    names = list(FITTED)
+    keys = [FITTED[n] for n in names]
+    centre = np.array([TARGETS[k][2] for k in keys])
+    tol = np.array([0.25 * (TARGETS[k][1] - TARGETS[k][0]) for k in keys])
+    d = base
+    for it in range(iterations):
+        trial = [d] + [scaled(d, n, 1.0 + step) for n in names]
+        rows = measure(trial)
+        y = np.array([[r[k] for k in keys] for r in rows])
+        log(f"step {it}: " + ", ".join(f"{n} = {getattr(d, n):.4g}" for n in names) + " -> "
+            + ", ".join(f"{k} = {v:.4g}" for k, v in zip(keys, y[0])))
+        if np.all(np.abs(y[0] - centre) <= tol):
+            break
+        jac = (np.log(y[1:]) - np.log(y[0])).T / np.log1p(step)  # d log target_i / d log value_j
+        delta = np.clip(np.linalg.solve(jac, np.log(centre) - np.log(y[0])), np.log(0.8), np.log(1.2))
+        for n, x in zip(names, delta):
+            d = scaled(d, n, float(np.exp(x)))
+    return d
+
+
+#: Values estimated as a fixed share of a fitted one, which move with it: the rated speed is
+#: 0.75 of the free speed (jaxworm.design), so fitting the free speed keeps the curve's shape.
+TIED = {"husm_free_speed_rpm": ("husm_rated_speed_rpm",)}
+
+
+def scaled(design, name: str, factor: float):
+    """``design`` with the fitted value ``name`` (and the values tied to it) times ``factor``."""
+    fields = (name,) + TIED.get(name, ())
+    return design.replace(**{f: float(getattr(design, f)) * factor for f in fields})
 
 
 def measure(designs: list) -> list[dict]:
@@ -78,13 +130,6 @@ def slip_back_um(design, load_N=500.0, frequency_Hz=135.0, periods=20) -> float:
     return 1e6 * float(np.median(drops))
 
 
-def candidates(base) -> tuple[list[str], list[tuple], list]:
-    """Every combination of :data:`SEARCH` applied to ``base``: (names, value tuples, designs)."""
-    names = list(SEARCH)
-    combos = list(itertools.product(*SEARCH.values()))
-    return names, combos, [base.replace(**dict(zip(names, c))) for c in combos]
-
-
 def check(design) -> dict:
     """Every target of ``design``, the slip-back included."""
     row = measure([design])[0]
@@ -92,23 +137,12 @@ def check(design) -> dict:
     return row
 
 
-def score(row: dict) -> float:
-    s = 0.0
-    for key, (lo, hi, centre) in TARGETS.items():
-        if centre is None or key not in row:
-            continue
-        value = row[key]
-        if not np.isfinite(value):
-            return np.inf
-        s += ((value - centre) / (hi - lo)) ** 2
-    return s
-
-
-def table(row: dict) -> list[tuple[str, str, str, str]]:
+def table(row: dict) -> list[tuple[str, str, str, str, str]]:
+    """(target, accepted band, model value, in band, role) for every target."""
     lines = []
     for key, (lo, hi, _) in TARGETS.items():
         value = row[key]
         band = f"{lo:g} .. {hi:g}" if np.isfinite(hi) else f">= {lo:g}"
         ok = "yes" if lo <= value <= hi else "NO"
-        lines.append((key, band, f"{value:.3g}", ok))
+        lines.append((key, band, f"{value:.3g}", ok, role(key)))
     return lines

@@ -68,8 +68,8 @@ ESTIMATES: tuple[Estimate, ...] = (
              "could not tell apart"),
     Estimate("stack_preload_N", 150.0, 500.0, "5..15 % of the blocked force, usual stack preloads"),
     Estimate("preload_spring_stiffness_N_per_m", 0.5e6, 2e6, "tension springs kept soft against the stack"),
-    Estimate("bond_layer_stiffness_N_per_m", 3e7, 5e7, "fit: +-25 %, the fits whose stall load stays in "
-             "the 650..850 N band"),
+    Estimate("bond_layer_stiffness_N_per_m", 2.65e7, 4.4e7, "fit (3.54e7): +-25 %, its weak hold on the stall "
+             "load (x 0.886 moved it 799 -> 795 N)"),
     Estimate("bond_layer_stiffening_per_m", 1e4, 4e4, "Fig. 6b's stiffening shape (not printed)"),
     Estimate("stack_cap_mass_kg", 3e-3, 8e-3, "steel end cap 2..5 mm thick over the ring"),
     Estimate("stack_damping_ratio", 0.02, 0.1, "PZT mechanical Q 5..25 in a stack with bond layers"),
@@ -91,7 +91,8 @@ ESTIMATES: tuple[Estimate, ...] = (
     Estimate("husm_stall_torque_Nm", 0.07, 0.2, "catalogue hollow USMs carried to 42 mm (design.py)"),
     Estimate("husm_rated_torque_Nm", 0.5, 0.7, "fraction of the stall torque: Shinsei USR60 rates half its "
              "maximum", relative_to="husm_stall_torque_Nm"),
-    Estimate("husm_free_speed_rpm", 85.0, 120.0, "fit: -15..+20 %, the fits whose 500 N speed stays in its band"),
+    Estimate("husm_free_speed_rpm", 97.0, 138.0, "fit (114.6 r/min): -15..+20 %; speed follows n_f, "
+             "so about 1.9..2.6 mm/s at 500 N, inside its 1.6..2.9 band"),
     Estimate("husm_rated_speed_rpm", 0.65, 0.85, "fraction of the free speed: a USM curve bends above the line",
              relative_to="husm_free_speed_rpm"),
     Estimate("husm_rotor_inertia_coefficient", 0.15, 0.35, "rotor ring share of the motor mass"),
