@@ -304,3 +304,38 @@ def test_cli_refuses_a_scheduler_without_dask(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "--scheduler needs --executor dask" in proc.stderr
     assert not out.exists()
+
+
+_TRACES: list = []
+
+
+def _count_traces():
+    """In a worker: count jit cache misses (each one traces a function) from now on; its pid."""
+    import jax
+
+    def listen(name, *args, **kw):
+        if name == "/jax/core/compile/jaxpr_trace_duration":
+            _TRACES[0] += 1
+
+    if not _TRACES:
+        _TRACES.append(0)
+        jax.monitoring.register_event_duration_secs_listener(listen)
+    _TRACES[0] = 0
+    return os.getpid()
+
+
+def _traces():
+    return _TRACES[0] if _TRACES else -1
+
+
+def test_dask_workers_keep_their_compiled_kernels(tmp_path, dask_pool):
+    client = dask_pool.client
+    first = sweep(sw.one_factor_cases("stack_length", [0.95, 1.05]), executor=dask_pool)
+    pids = client.run(_count_traces)
+    second = sweep(sw.one_factor_cases("stack_length", [0.92, 1.08]), executor=dask_pool)
+    traces = client.run(_traces)
+    warm = {w.rsplit(":", 1)[1] for w in first.info["chunk_workers"].values()}
+    reused = [addr for addr, pid in pids.items() if str(pid) in warm
+              and str(pid) in {w.rsplit(":", 1)[1] for w in second.info["chunk_workers"].values()}]
+    assert reused, "no worker ran chunks of both sweeps"
+    assert all(traces[addr] == 0 for addr in reused), traces
