@@ -17,10 +17,12 @@ How the work is laid out:
   chunk does its coarse grid and its refinement in kernel calls of exactly ``batch`` runs (best when
   ``chunk_points`` times the grid size and times ``refine_points`` are multiples of ``batch``: 64 x 6
   and 64 x 2 for 128), so memory stays bounded;
-* chunks go to ``workers`` processes, each pinned to one core with one jax device (see
-  :class:`WorkerPool` for why processes rather than devices of one process); the workers compile
-  while the parent prepares the sweep;
-* every finished chunk is written to a store folder as it completes; run again with the same
+* each chunk is a pure task, :func:`jaxworm.workers.compute_chunk` of the sweep's
+  :class:`~jaxworm.workers.ChunkPlan` and the chunk's index; the tasks go to ``workers`` processes,
+  each pinned to one core with one jax device (see :class:`WorkerPool` for why processes rather
+  than devices of one process; the workers compile while the parent prepares the sweep), or to a
+  Dask cluster (:mod:`jaxworm.executors`), with the same results;
+* every finished chunk is written to a store folder by its worker as it completes; run again with the same
   inputs, a sweep takes the finished chunks from there and computes only the rest
   (:class:`ChunkStore`), so a killed sweep loses at most the chunks in flight.
 
