@@ -102,7 +102,7 @@ def _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, 
     def one(d, w, f):
         m = derive(d, w)
         crit = integrator.critical_time_step(m)
-        dt_max = jnp.minimum(integrator.SAFETY * crit, dt_cap)
+        dt_max = jnp.where(jnp.isfinite(dt_cap), dt_cap, integrator.SAFETY * crit)
         plan, settled = plan_run(m, f, dt_max, start, config, settle_min, settling)
         return m, crit, plan, settled
 
@@ -111,8 +111,8 @@ def _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, 
 
 @partial(jax.jit, static_argnames=("start", "config"))
 def _costs(designs, push, freq, dt_cap, settle_min, settling, *, start, config):
-    _, _, plan, _ = _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, config)
-    return plan.least_periods(config.n_measure) * plan.steps_per_period
+    _, crit, plan, _ = _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, config)
+    return plan.least_periods(config.n_measure) * plan.steps_per_period, crit
 
 
 @partial(jax.jit, static_argnames=("start", "config"))
@@ -188,11 +188,18 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
         return _finish(out, load)
 
     # cost of every run, then runs in order of cost: a kernel call lasts as long as its longest run
-    cost = np.empty(n)
+    cost, crit = np.empty(n), np.empty(n)
     for start in range(0, n, chunk):
         idx = np.minimum(np.arange(start, start + chunk), n - 1)
-        c = _costs(_take(designs, idx), push[idx], freq[idx], dt_cap, config.settle_s, rule, **static)
-        cost[start:start + chunk] = np.asarray(c)[:min(chunk, n - start)]
+        c, k = _costs(_take(designs, idx), push[idx], freq[idx], dt_cap, config.settle_s, rule, **static)
+        take = min(chunk, n - start)
+        cost[start:start + take], crit[start:start + take] = np.asarray(c)[:take], np.asarray(k)[:take]
+    if config.dt_s is not None and config.dt_s > crit.min():
+        from .simulate import TimeStepTooLarge
+
+        raise TimeStepTooLarge(
+            f"time step {config.dt_s:.3g} s exceeds the stability limit {crit.min():.3g} s of the stiffest "
+            f"mode; use --dt {integrator.SAFETY * crit.min():.2g} or smaller")
     order = np.argsort(-cost, kind="stable")
     done = 0
     for start in range(0, n, chunk):

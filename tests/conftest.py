@@ -28,5 +28,5 @@ def prototype():
 
 @pytest.fixture(scope="session")
 def quick():
-    """A short run: 40 ms of settling, speed over 4 periods."""
-    return RunConfig(settle_s=0.04, n_measure=4)
+    """A short run: from rest, 40 ms of settling, speed over 4 periods."""
+    return RunConfig(settle_s=0.04, n_measure=4, start="rest")

@@ -11,7 +11,8 @@ import pytest
 import jaxworm
 from jaxworm import gradients as grd
 from jaxworm import integrator
-from jaxworm.simulate import RunConfig, evaluate_fixed as evaluate
+from jaxworm.simulate import RunConfig
+from jaxworm.simulate import evaluate_fixed as evaluate
 
 CFG = RunConfig(settle_s=0.03, n_measure=2)
 SHORT = RunConfig(settle_s=0.0, n_measure=2)  # three periods: the pathwise map is smooth at 1e-6

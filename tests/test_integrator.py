@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxworm
-from jaxworm import engine, integrator
+from jaxworm import engine, integrator, simulate
 from jaxworm.simulate import RunConfig, TimeStepTooLarge, broadcast_design, evaluate
 
 
@@ -69,9 +69,10 @@ def test_status_flags_a_step_too_large_under_vmap(prototype):
 
 
 def test_unsteady_runs_are_flagged(prototype):
-    res = _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.0, n_measure=4))  # still starting up
-    assert jaxworm.STATUS_NAMES[res["status"][0]] in ("not_steady", "ok")
-    assert res["steadiness"][0] > _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.1, n_measure=4))["steadiness"][0]
+    rest = dict(n_measure=4, start="rest")
+    res = _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.0, **rest))  # still starting up
+    assert jaxworm.STATUS_NAMES[res["status"][0]] == "not_steady"
+    assert res["steadiness"][0] > _speed(prototype, 500.0, 135.0, RunConfig(settle_s=0.1, **rest))["steadiness"][0]
 
 
 def test_bad_operating_points_are_refused(prototype, quick):
@@ -100,7 +101,7 @@ def test_a_point_alone_equals_the_same_point_in_any_batch(prototype, quick, star
     designs = designs.replace(stack_length_m=np.array([1.0, 1.4, 0.8]) * prototype.stack_length_m)
     batch = evaluate(designs, np.ones(3), loads, freqs, cfg)
     for i in range(3):
-        alone = jax.tree_util.tree_map(lambda x: x[i:i + 1], designs)
+        alone = jax.tree_util.tree_map(lambda x, i=i: x[i:i + 1], designs)
         one = evaluate(alone, [1.0], loads[i:i + 1], freqs[i:i + 1], cfg)
         assert one["speed_m_per_s"][0] == pytest.approx(batch["speed_m_per_s"][i], rel=1e-9)
         assert one["n_steps"][0] == batch["n_steps"][i]

@@ -93,7 +93,8 @@ def compare(points, config, *, design=None, method: str | None = None, rtol: flo
     from jaxworm import integrator, reference
     from jaxworm.model import derive, direction_weight
     from jaxworm.observables import status_names
-    from jaxworm.simulate import broadcast_design, evaluate_fixed as evaluate
+    from jaxworm.simulate import broadcast_design
+    from jaxworm.simulate import evaluate_fixed as evaluate
 
     design = jaxworm.PROTOTYPE if design is None else design
     method = method or reference.DEFAULT_METHOD
