@@ -60,7 +60,7 @@ def _measure(batch: int, seconds: float, repeats: int) -> dict:
 
     loads, freqs = _points(batch)
     designs = broadcast_design(jaxworm.PROTOTYPE, batch)
-    cfg = RunConfig(settle_s=seconds, n_measure=2)
+    cfg = RunConfig(settle_s=seconds, n_measure=2, start="rest")
     args = (designs, np.ones(batch), loads, freqs, cfg)
     kw = dict(batch=batch, settling=None, min_frequency_Hz=100.0)
     t0 = time.perf_counter()
@@ -99,7 +99,7 @@ def _measure_with_barrier(task):
     batch, seconds, repeats = task
     loads, freqs = _points(batch)
     designs = broadcast_design(jaxworm.PROTOTYPE, batch)
-    cfg = RunConfig(settle_s=seconds, n_measure=2)
+    cfg = RunConfig(settle_s=seconds, n_measure=2, start="rest")
     kw = dict(batch=batch, settling=None, min_frequency_Hz=100.0)
     sw.evaluate_own_step(designs, np.ones(batch), loads, freqs, cfg, **kw)  # compile
     times, cpus = [], []

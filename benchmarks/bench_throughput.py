@@ -53,7 +53,8 @@ def main(argv=None) -> int:
     import jaxworm
     from jaxworm import integrator, reference
     from jaxworm.model import derive, direction_weight
-    from jaxworm.simulate import RunConfig, broadcast_design, evaluate_fixed as evaluate
+    from jaxworm.simulate import RunConfig, broadcast_design
+    from jaxworm.simulate import evaluate_fixed as evaluate
 
     quick = args.quick
     batches = ([int(b) for b in args.batches.split(",")] if args.batches

@@ -66,7 +66,8 @@ def main(argv=None) -> int:
     import jaxworm
     from jaxworm import integrator, reference
     from jaxworm.model import derive, direction_weight
-    from jaxworm.simulate import RunConfig, broadcast_design, evaluate_fixed as evaluate
+    from jaxworm.simulate import RunConfig, broadcast_design
+    from jaxworm.simulate import evaluate_fixed as evaluate
 
     quick = args.quick
     settle = args.settle if args.settle is not None else (0.01 if quick else 0.05)

@@ -87,7 +87,9 @@ def plan_run(m, frequency_Hz, dt_max_s, start: str, config, settle_min, settling
     block = jnp.clip(jnp.round(config.block_taus * tau * frequency_Hz), 1, integrator.MAX_BLOCK_PERIODS).astype(i32)
     rounds = config.max_rounds
     grown = jnp.minimum(block * (2**rounds - 1), rounds * integrator.MAX_BLOCK_PERIODS)
-    max_periods = config.warm_periods + 3 * grown + config.settle_periods + keep + 1
+    settle_periods = jnp.minimum(config.warm_periods + 3 * grown + config.settle_periods,
+                                 jnp.ceil(config.max_settle_s * frequency_Hz))
+    max_periods = settle_periods + keep + 1
     plan = integrator.Plan(n, jnp.asarray(config.warm_periods, i32), block, jnp.asarray(rounds, i32),
                            jnp.asarray(config.settle_periods, i32), config.jump_tol * m.stall_torque_Nm / m.k_coupler,
                            max_periods.astype(i32))

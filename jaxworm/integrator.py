@@ -358,13 +358,18 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         return _Lane(s0, jnp.zeros(keep, dtype), z, z, z, jnp.int32(_WARM), z, jnp.asarray(jnp.inf, dtype), f0, f0, z,
                      f0, f0, plan.block, z, jnp.asarray(jnp.nan, dtype), plan.block, z, jnp.zeros((), bool))
 
-    def lane_step(c: _Lane, m, load, f, plan, j):
+    def constants(m, f, plan):
+        # loop-invariant per-lane values, computed once: divisions are the step's slowest arithmetic
+        dtype = jnp.result_type(float)
+        n = plan.steps_per_period
+        dt = 1.0 / (f * n)
+        return (1.0 / n.astype(dtype), dt, stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f),
+                tuple(dt / mi for mi in mdl.inertias(m)))
+
+    def lane_step(c: _Lane, m, load, plan, const, j):
         dtype = c.s.y_A.dtype
         n = plan.steps_per_period
-        inv_n = 1.0 / n.astype(dtype)
-        dt = 1.0 / (f * n)
-        stroke = stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f)
-        h_over_m = [dt / mi for mi in mdl.inertias(m)]
+        inv_n, dt, stroke, h_over_m = const
         live = c.phase != _DONE
         s = step(m, c.s, load_N=load * _ramp(j.astype(dtype) * inv_n), drive=stack.drive_fraction(c.i * inv_n),
                  stroke_m=stroke, dt=dt, dt_over_mass=h_over_m)
@@ -380,7 +385,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         jumping = c.phase == _JUMP
         acc = c.acc + jnp.where(jumping, 0.5 * (s.ph_d - s.th_d + s.ph_h - s.th_h), 0.0)
         block_done = jumping & pe & (c.in_phase == c.block - 1)
-        mean = acc / (c.block * n).astype(dtype)
+        mean = acc / (c.block * n).astype(dtype)  # the block may have grown: not a constant
         third = block_done & (c.blk == 2)
         jump, q, ok = extrapolated_jump(c.b0, c.b1, mean)
         shift = jnp.where(third, jump, 0.0)
@@ -420,6 +425,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
                      ratio_block, steps, capped)
 
     lanes = jax.vmap(init)(models, plans)
+    consts = jax.vmap(constants)(models, frequency_Hz, plans)
 
     def cond(carry):
         j, c = carry
@@ -427,7 +433,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
 
     def body(carry):
         j, c = carry
-        c = jax.vmap(lane_step, in_axes=(0, 0, 0, 0, 0, None))(c, models, load_N, frequency_Hz, plans, j)
+        c = jax.vmap(lane_step, in_axes=(0, 0, 0, 0, 0, None))(c, models, load_N, plans, consts, j)
         return j + 1, c
 
     _, c = jax.lax.while_loop(cond, body, (jnp.int32(0), lanes))

@@ -57,6 +57,7 @@ class RunConfig:
     max_rounds: int = 5
     jump_tol: float = 2e-3
     settle_periods: int = 2
+    max_settle_s: float = 2.0
 
     def __post_init__(self):
         if self.n_measure < 2 or self.n_measure % 2:

@@ -16,7 +16,8 @@ Example (``jaxworm/specs/fig14b.toml``, found by the name ``fig14b``)::
     refine_points = 4
 
     [run]                                               # optional
-    settle_s = 0.4          # least settling time (s)
+    start = "steady"        # or "rest": start from rest and settle (see jaxworm.engine)
+    settle_s = 0.4          # least settling time (s) of a start from rest
     n_measure = 4
     settle_taus = 5         # settle this many rotor-coupler time constants (0: settle_s for all)
     max_settle_s = 1.2
@@ -74,7 +75,7 @@ _DESIGN_KEYS = {"kind", "n", "seed"}
 #: How a multi-factor spec picks its designs (see the module docstring).
 DESIGN_KINDS = ("full", "subset", "sobol", "lhs")
 _FREQ_KEYS = {"grid_Hz", "start", "stop", "step", "refine_points"}
-_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "settle_taus", "max_settle_s"}
+_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "settle_taus", "max_settle_s", "start"}
 _RANGE_KEYS = {"start", "stop", "step", "num"}
 
 
@@ -104,7 +105,7 @@ class SweepSpec:
 
     def run_config(self, default: RunConfig) -> RunConfig:
         """``default`` with this spec's ``[run]`` settings."""
-        run = {k: v for k, v in self.run if k in ("settle_s", "n_measure", "steady_tol")}
+        run = {k: v for k, v in self.run if k in ("settle_s", "n_measure", "steady_tol", "start")}
         return dataclasses.replace(default, **run) if run else default
 
     def settling(self):
@@ -362,6 +363,10 @@ def _operating(src, data, varied: set[str]) -> dict:
             if k == "n_measure":
                 if isinstance(v, bool) or not isinstance(v, int) or v < 2 or v % 2:
                     raise _err(src, "run.n_measure", f"must be an even integer >= 2, got {v!r}")
+                run[k] = v
+            elif k == "start":
+                if v not in ("steady", "rest"):
+                    raise _err(src, "run.start", f"must be 'steady' or 'rest', got {v!r}")
                 run[k] = v
             else:
                 run[k] = _number(src, f"run.{k}", v, nonneg=True)

@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxworm import PROTOTYPE
+from jaxworm import PROTOTYPE, engine
 from jaxworm import sweep as sw
 from jaxworm.simulate import RunConfig
 from jaxworm.sweep_spec import PAPER_FIGURES, SpecError, load_spec, paper_specs, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A very short run: these tests check the machinery, not the physics.
-TINY = RunConfig(settle_s=0.01, n_measure=2)
+TINY = RunConfig(settle_s=0.01, n_measure=2, start="rest")
 GRID = (120.0, 180.0)
 
 
@@ -59,11 +59,11 @@ def test_rows_shape_and_status(reference):
 
 
 def test_no_recompilation_between_chunks(reference):
-    before = sw._own_step_kernel._cache_size()
+    before = engine._kernel._cache_size()
     # another sweep of the same chunk shape: other designs, other loads, more chunks
     sw.run_sweep(sw.one_factor_cases("nut_support_thickness", [0.7, 1.4, 2.0]), [400.0, 600.0], grid=GRID,
                  refine_points=2, config=TINY, chunk_points=2, batch=8, settling=None)
-    assert sw._own_step_kernel._cache_size() == before
+    assert engine._kernel._cache_size() == before
 
 
 def test_each_run_uses_its_own_step():
@@ -193,7 +193,7 @@ def test_cli_sweep_resumes_after_kill(tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('name = "s"\nfactor = "stack_length"\nvalues = [0.8, 1.0, 1.2, 1.4]\nloads_N = [300, 500]\n'
                     '[frequencies]\ngrid_Hz = [120, 180]\nrefine_points = 0\n'
-                    '[run]\nsettle_s = 0.01\nn_measure = 2\nsettle_taus = 0\n')
+                    '[run]\nstart = "rest"\nsettle_s = 0.01\nn_measure = 2\nsettle_taus = 0\n')
     env = dict(os.environ)
     args = ["sweep", str(spec), "--chunk-points", "1", "--workers", "1", "--no-plot"]
     killed, full = tmp_path / "killed.csv", tmp_path / "full.csv"
