@@ -28,8 +28,9 @@ of this size (PiezoDrive SR120620, 12/6/20 mm: 100 N/um; the prototype's ceramic
 Y33 = 30 GPa) is the bare-ceramic end. The prototype's own measurements bound the rest: a stall load
 of ~700 N, under a quarter of the 3300 N blocked force (paper section 2), means that the ~30 um of
 stroke at the operating frequency is spent on ~0.04 um/N of actuator compliance, of which the
-housing, screw, threads and support plates account for ~0.02 um/N in this model. A stack at the
-datasheet's stiffness would stall the actuator near 1.3 kN. The bond layers k_i are therefore one
+housing, screw, threads and support plates account for ~0.02 um/N in this model. By the same
+quasi-static reckoning (stall ~ stroke / compliance) a stack at the bare ceramic's stiffness would
+stall the actuator near 1.2 kN. The bond layers k_i are therefore one
 of the two values the calibration fits (to the stall load); their ~32 N/um for k_se is that fit,
 not an independent datum. They stiffen as they are squeezed (Fig. 6b); the paper fits k_se(P) with
 a fifth-order polynomial, and so does :func:`stiffness_polynomial`. The free stroke falls linearly

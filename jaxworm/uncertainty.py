@@ -15,8 +15,11 @@ is its own (the stator laws' reference is the drawn stator).
 models) and small one-factor sweeps at 300, 500 and 700 N from which every section-5 finding of the
 paper (:data:`FINDINGS`, the rows of ``results/README.md``) is checked as a small function of the
 power densities; the fraction of drawn models in which a finding holds says how robust it is to
-what the paper did not print. A finding is counted only over models where every run it needs was
-usable (status ``ok`` or ``not_steady``, as :func:`~jaxworm.simulate.peak_over_frequency` accepts).
+what the paper did not print. Bands and findings are taken over the drawn models that reproduce the
+prototype's measured speed at 500 N (:data:`CONDITION`; the draws are not refitted, so this rejection
+step is what ties them to the measurement), and the bands over all draws are kept beside. A finding
+is counted only over models where every run it needs was usable (status ``ok`` or ``not_steady``, as
+:func:`~jaxworm.simulate.peak_over_frequency` accepts).
 """
 
 from __future__ import annotations
@@ -118,6 +121,13 @@ ESTIMATES: tuple[Estimate, ...] = (
     Estimate("misc_mass_kg", 0.0, 0.0, "not drawn: closes each drawn model on the measured 0.82 kg"),
 )
 
+#: What a drawn model must reproduce to count: its prototype's peak speed at 500 N inside the accepted
+#: band of the measured 2.2 mm/s (jaxworm.targets). The estimates are drawn without refitting, so
+#: many draws describe an actuator that is not the one measured (a finer thread and a stiffer
+#: motor curve at once, say); conditioning on the measurement -- rejection sampling on the one
+#: measured speed every draw can be compared with -- keeps those that are. The bands over every draw
+#: are reported beside (``bands_all.csv``).
+CONDITION = (500.0, 1.6, 2.9)  # load (N), lowest and highest speed (mm/s)
 #: Loads (N) of the speed-load band.
 BAND_LOADS_N = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)
 #: Loads (N) of the paper's section-5 study.
@@ -256,10 +266,12 @@ def evaluate_finding(finding: Finding, pd_of_case: dict) -> float:
 class UncertaintyResult:
     """What :func:`study` found: the bands, the findings' robustness and every run behind them."""
 
-    bands: list[dict]  # one row per load, keys BAND_COLUMNS
+    bands: list[dict]  # one row per load, keys BAND_COLUMNS, over the models consistent with the measurements
     findings: list[dict]  # one row per finding, keys FINDING_COLUMNS plus "models" (evaluable count)
     runs: list[dict]  # every run: model, factor, value, load_N, speed_mm_s, power_density_W_per_kg, status
     n_models: int
+    consistent: list[int]  # the models whose own prototype meets CONDITION
+    bands_all: list[dict]  # the bands over every drawn model, consistent or not
 
 
 def _stack(designs: Sequence[Design]) -> Design:
@@ -310,8 +322,18 @@ def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine
             status = -1
         runs.append({"model": i, "factor": "" if factor is None else factor, "value": value, "load_N": load,
                      "speed_mm_s": 1e3 * speed, "power_density_W_per_kg": pd, "status": status})
-    return UncertaintyResult(bands=bands_from_runs(runs, band_loads), findings=findings_from_runs(runs, findings),
-                             runs=runs, n_models=len(models))
+    keep = consistent_models(runs)
+    kept = [r for r in runs if r["model"] in keep]
+    return UncertaintyResult(bands=bands_from_runs(kept, band_loads), findings=findings_from_runs(kept, findings),
+                             runs=runs, n_models=len(models), consistent=keep,
+                             bands_all=bands_from_runs(runs, band_loads))
+
+
+def consistent_models(runs: Sequence[dict]) -> list[int]:
+    """The models whose own prototype (baseline runs) meets :data:`CONDITION`."""
+    load, lo, hi = CONDITION
+    return sorted(r["model"] for r in runs
+                  if r["factor"] == "" and r["load_N"] == load and lo <= r["speed_mm_s"] <= hi)
 
 
 def bands_from_runs(runs: Sequence[dict], band_loads=BAND_LOADS_N) -> list[dict]:

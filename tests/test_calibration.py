@@ -1,4 +1,9 @@
-"""The built-in prototype reproduces the measured behaviour within the accepted bands."""
+"""The built-in prototype against the measured behaviour: two fitted targets (regressions), the rest predicted.
+
+The speed at 500 N and the stall load are what the two fitted values (jaxworm.targets.FITTED) were
+set to, and the mass is closed by construction, so their band checks are regressions; the load of
+peak power, the peak frequency and the slip-back are predictions of the physics.
+"""
 
 import numpy as np
 import pytest
@@ -11,10 +16,25 @@ def measured(prototype):
     return targets.check(prototype)
 
 
-@pytest.mark.parametrize("name", list(targets.TARGETS))
-def test_target_in_band(measured, name):
+FITTED_OR_CLOSED = [t for t in targets.TARGETS if targets.role(t) != "prediction"]
+
+
+@pytest.mark.parametrize("name", FITTED_OR_CLOSED)
+def test_regression_fitted_target_in_band(measured, name):
     lo, hi, _ = targets.TARGETS[name]
     assert lo <= measured[name] <= hi, f"{name}: {measured[name]:.4g} outside {lo:g}..{hi:g}"
+
+
+@pytest.mark.parametrize("name", targets.PREDICTED)
+def test_predicted_target_in_band(measured, name):
+    lo, hi, _ = targets.TARGETS[name]
+    assert lo <= measured[name] <= hi, f"{name}: {measured[name]:.4g} outside {lo:g}..{hi:g}"
+
+
+def test_every_target_is_fitted_closed_or_predicted_and_at_most_two_are_fitted():
+    roles = [targets.role(t) for t in targets.TARGETS]
+    assert sum(r.startswith("fit") for r in roles) == len(targets.FITTED) <= 2
+    assert set(targets.PREDICTED) == {t for t, r in zip(targets.TARGETS, roles) if r == "prediction"}
 
 
 def test_speed_rises_then_falls_with_frequency(prototype):

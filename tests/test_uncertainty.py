@@ -131,3 +131,12 @@ def test_uncertainty_command_writes_its_files(tmp_path):
         x = float(r["fraction_holding"])
         assert math.isnan(x) or 0.0 <= x <= 1.0
     assert (out / "bands.png").stat().st_size > 0
+
+
+def test_only_models_that_reproduce_the_measured_speed_count():
+    load, lo, hi = unc.CONDITION
+    runs = [{"model": i, "factor": "", "value": 1.0, "load_N": load, "speed_mm_s": v, "power_density_W_per_kg": 1.0}
+            for i, v in enumerate([lo - 0.1, lo + 0.1, hi - 0.1, hi + 0.1, np.nan])]
+    runs.append({"model": 5, "factor": "stack_length", "value": 1.3, "load_N": load, "speed_mm_s": 2.0,
+                 "power_density_W_per_kg": 1.0})
+    assert unc.consistent_models(runs) == [1, 2]

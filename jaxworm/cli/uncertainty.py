@@ -13,7 +13,8 @@ def register(sub) -> None:
     p = sub.add_parser(
         "uncertainty", help="draw the estimated parameters jointly: speed-load bands and findings' robustness",
         description="Draw every [est.] parameter of the prototype jointly (scrambled Sobol', N a power of two) "
-        "and write DIR/bands.csv (5/50/95 %% speed and power density per load), DIR/bands.png, "
+        "and write DIR/bands.csv (5/50/95 %% speed and power density per load over the draws that reproduce "
+        "the measured speed at 500 N; DIR/bands_all.csv over all draws), DIR/bands.png, "
         "DIR/findings.csv (for each section-5 finding of the paper, the fraction of drawn models where it "
         "holds), DIR/runs.csv (every run) and DIR/samples.csv (every drawn model).")
     p.add_argument("--samples", type=positive_int, required=True, metavar="N",
@@ -55,6 +56,7 @@ def run(args) -> int:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     _write(out / "bands.csv", res.bands, unc.BAND_COLUMNS)
+    _write(out / "bands_all.csv", res.bands_all, unc.BAND_COLUMNS)
     _write(out / "findings.csv", res.findings, unc.FINDING_COLUMNS)
     _write(out / "runs.csv", res.runs, ("model", "factor", "value", "load_N", "speed_mm_s",
                                         "power_density_W_per_kg", "status"))
@@ -62,16 +64,21 @@ def run(args) -> int:
     fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
     _write(out / "samples.csv", [{"model": i, **{f: float(getattr(m, f)) for f in fields}}
                                  for i, m in enumerate(models)], ["model", *fields])
-    speed_load_band(res.bands, out / "bands.png", title=f"prototype, {n} drawn models")
+    speed_load_band(res.bands, out / "bands.png",
+                    title=f"prototype: {len(res.consistent)} of {n} drawn models consistent with the measurement")
     load, measured = MEASURED_POWER_DENSITY
     inside = unc.band_contains(res.bands, load, measured) if load in [r["load_N"] for r in res.bands] else None
+    inside_all = unc.band_contains(res.bands_all, load, measured) if inside is not None else None
+    load_c, lo_c, hi_c = unc.CONDITION
     print(f"{n} models, {len(res.runs)} runs in {time.perf_counter() - t0:.0f} s; wrote {out}/bands.csv, "
-          f"findings.csv, runs.csv, samples.csv, bands.png")
+          f"bands_all.csv, findings.csv, runs.csv, samples.csv, bands.png")
+    print(f"{len(res.consistent)} of {n} drawn models reproduce the measured speed at {load_c:g} N "
+          f"({lo_c:g}..{hi_c:g} mm/s); bands and findings are over those (bands_all.csv: over all)")
     for row in res.bands:
         print(f"  {row['load_N']:5.0f} N: speed {row['speed_p5_mm_s']:.2f} / {row['speed_p50_mm_s']:.2f} / "
               f"{row['speed_p95_mm_s']:.2f} mm/s, power density {row['power_density_p5_W_per_kg']:.2f} / "
               f"{row['power_density_p50_W_per_kg']:.2f} / {row['power_density_p95_W_per_kg']:.2f} W/kg")
-    print(f"measured {measured} W/kg at {load:g} N inside the 5..95 % band: {inside}")
+    print(f"measured {measured} W/kg at {load:g} N inside the 5..95 % band: {inside} (over all draws: {inside_all})")
     for row in res.findings:
         print(f"  Fig. {row['figure']}: {row['fraction_holding']:.2f} of {row['models']} models: {row['finding']}")
     return 0
