@@ -31,7 +31,7 @@ stroke at the operating frequency is spent on ~0.04 um/N of actuator compliance,
 housing, screw, threads and support plates account for ~0.02 um/N in this model. By the same
 quasi-static reckoning (stall ~ stroke / compliance) a stack at the bare ceramic's stiffness would
 stall the actuator near 1.2 kN. The bond layers k_i are therefore one
-of the two values the calibration fits (to the stall load); their ~32 N/um for k_se is that fit,
+of the two values the calibration fits (to the stall load); their ~30 N/um for k_se is that fit,
 not an independent datum. They stiffen as they are squeezed (Fig. 6b); the paper fits k_se(P) with
 a fifth-order polynomial, and so does :func:`stiffness_polynomial`. The free stroke falls linearly
 with drive frequency (Fig. 6c): d0(f) = d0 (1 - beta f).
