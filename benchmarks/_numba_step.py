@@ -378,47 +378,77 @@ def _jaxworm_runs(models, load, freq, dt_max, s0, n_steps, *, n_keep):
     return jax.vmap(one)(models, load, freq, dt_max, s0)
 
 
+#: Relative change of the start (a few ulp) with which jaxworm's own sensitivity to rounding is measured.
+ROUNDING_PERTURBATION = 1e-15
+#: A run whose port difference is within this many times jaxworm's own divergence under that change
+#: of the start agrees to rounding: measured port / self ratios are 0.1-2 (a rattling contact).
+ROUNDING_FACTOR = 10.0
+
+
 def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000, checkpoints: int = 3,
                     n_keep: int = 2, parallel: bool = False, batch: Batch | None = None) -> dict:
-    """Worst relative difference between the port and jaxworm's ``simulate`` over ``n_steps`` steps.
+    """Relative differences between the port and jaxworm's ``simulate`` over ``n_steps`` steps.
 
     Both run from jaxworm's initial state to ``checkpoints`` evenly spaced step counts (the last one
     ``n_steps``). Every state variable's difference is taken relative to the largest magnitude the
     variable reaches at the checkpoints in that run (a variable passing through zero would otherwise
     make any rounding look large); the kept positions relative to the screw position's scale, the
     flank sentinel to the same scale, the speed sentinel relative to itself, period counts exactly.
+
+    Some runs amplify rounding: a stack top rattling on its nut with no load diverges from *itself*
+    by 1e-4 over 2700 steps when its start changes by 1e-15. So jaxworm also runs from its start
+    times (1 + ``ROUNDING_PERTURBATION``), and each run's own divergence is reported beside the port's
+    difference; :func:`agrees` judges each run against the larger of the tolerance and
+    ``ROUNDING_FACTOR`` times that divergence.
+
     ``batch`` (from :func:`prepare` of the same designs) is reused instead of derived again; the port
-    runs on its ``params``, jaxworm on its ``models``. Returns ``{"worst": float, "worst_variable":
-    str, "per_variable": {name: float}, "periods_equal": bool, ...}``.
+    runs on its ``params``, jaxworm on its ``models``. Returns a dict: ``worst`` (largest difference
+    over every run), ``worst_variable``, ``per_variable``, ``per_run`` and ``per_run_rounding`` (lists,
+    one value per run), ``worst_well_conditioned`` (largest difference over the runs whose own
+    divergence is below 1e-12), ``periods_equal``.
     """
     batch = prepare(designs, push) if batch is None else batch
     b = batch.params.push.shape[0]
     load = np.broadcast_to(np.asarray(load_N, np.float64), (b,))
     freq = np.broadcast_to(np.asarray(frequency_Hz, np.float64), (b,))
     s0 = mdl.State(*(jnp.asarray(batch.state0[v]) for v in range(N_STATE)))
+    s0_nudged = mdl.State(*(x * (1.0 + ROUNDING_PERTURBATION) for x in s0))
     counts = [int(round(n_steps * (c + 1) / checkpoints)) for c in range(checkpoints)]
-    ref_states, port_states = [], []
+    args = (batch.models, jnp.asarray(load), jnp.asarray(freq), jnp.asarray(batch.dt_max_s))
+    ref_states, nudged_states, port_states = [], [], []
     for count in counts:
-        pos, per, gap, vmax, s_end = _jaxworm_runs(batch.models, jnp.asarray(load), jnp.asarray(freq),
-                                                   jnp.asarray(batch.dt_max_s), s0, jnp.int32(count),
-                                                   n_keep=n_keep)
+        pos, per, gap, vmax, s_end = _jaxworm_runs(*args, s0, jnp.int32(count), n_keep=n_keep)
         ref_states.append(np.stack([np.asarray(x) for x in s_end]))
+        nudged_states.append(np.stack([np.asarray(x) for x in
+                                       _jaxworm_runs(*args, s0_nudged, jnp.int32(count), n_keep=n_keep)[-1]]))
         ps, ppos, pper, pgap, pvmax = run(batch, load, freq, count, n_keep=n_keep, parallel=parallel)
         port_states.append(ps)
     ref = np.stack(ref_states)  # (checkpoints, 29, B)
     port = np.stack(port_states)
     scale = np.max(np.abs(ref), axis=0)  # (29, B)
     scale = np.where(scale > 0.0, scale, 1.0)
-    per_var = {name: float(np.max(np.abs(port[:, v] - ref[:, v]) / scale[v])) for v, name in enumerate(STATE)}
+    state_err = np.max(np.abs(port - ref) / scale, axis=0)  # (29, B)
+    self_err = np.max(np.abs(np.stack(nudged_states) - ref) / scale, axis=(0, 1))  # (B,)
+    per_var = {name: state_err[v] for v, name in enumerate(STATE)}
     pos_ref = np.asarray(pos).T  # (n_keep + 1, B)
     y_scale = np.maximum(np.max(np.abs(pos_ref), axis=0), np.max(np.abs(ref[:, 3:5]), axis=(0, 1)))
     y_scale = np.where(y_scale > 0.0, y_scale, 1.0)
-    per_var["period_end_positions"] = float(np.max(np.abs(ppos - pos_ref) / y_scale))
-    per_var["min_flank_gap"] = float(np.max(np.abs(pgap - np.asarray(gap)) / y_scale))
+    per_var["period_end_positions"] = np.max(np.abs(ppos - pos_ref) / y_scale, axis=0)
+    per_var["min_flank_gap"] = np.abs(pgap - np.asarray(gap)) / y_scale
     v_ref = np.asarray(vmax)
-    per_var["max_speed"] = float(np.max(np.abs(pvmax - v_ref) / np.where(v_ref > 0.0, v_ref, 1.0)))
-    worst_name = max(per_var, key=lambda k: per_var[k] if per_var[k] == per_var[k] else np.inf)
-    worst = per_var[worst_name]
-    return {"worst": worst if worst == worst else float("inf"), "worst_variable": worst_name,
-            "per_variable": per_var, "periods_equal": bool(np.array_equal(pper, np.asarray(per))),
-            "n_steps": n_steps, "designs": b}
+    per_var["max_speed"] = np.abs(pvmax - v_ref) / np.where(v_ref > 0.0, v_ref, 1.0)
+    per_run = np.nan_to_num(np.max(np.stack(list(per_var.values())), axis=0), nan=np.inf)  # (B,)
+    per_var = {k: float(np.nan_to_num(np.max(v), nan=np.inf)) for k, v in per_var.items()}
+    worst_name = max(per_var, key=per_var.get)
+    calm = self_err <= 1e-12
+    return {"worst": per_var[worst_name], "worst_variable": worst_name, "per_variable": per_var,
+            "per_run": per_run.tolist(), "per_run_rounding": self_err.tolist(),
+            "worst_well_conditioned": float(np.max(per_run[calm])) if calm.any() else float("nan"),
+            "periods_equal": bool(np.array_equal(pper, np.asarray(per))), "n_steps": n_steps, "designs": b}
+
+
+def agrees(result: dict, tolerance: float) -> bool:
+    """Whether every run of :func:`check_agreement` is within ``max(tolerance, ROUNDING_FACTOR x its own
+    divergence under a rounding-level change of its start)`` and every period count is equal."""
+    allowed = np.maximum(tolerance, ROUNDING_FACTOR * np.asarray(result["per_run_rounding"]))
+    return bool(result["periods_equal"] and np.all(np.asarray(result["per_run"]) <= allowed))

@@ -202,9 +202,10 @@ def numba_measure(scenario: str, batch: int, copies: int, n_steps, repeats: int,
 
 # --- agreement ---------------------------------------------------------------------------------------------
 
-def agreement(n_steps: int) -> dict:
-    """The port against jaxworm's ``simulate``: worst relative difference over designs, directions,
-    loads and frequencies, serial and ``prange`` (see :func:`_numba_step.check_agreement`)."""
+def agreement(n_steps: int, tolerance: float) -> dict:
+    """The port against jaxworm's ``simulate`` on several designs, directions, loads and frequencies,
+    serial and ``prange`` (:func:`_numba_step.check_agreement`): the worst differences and whether every
+    run agrees (:func:`_numba_step.agrees`)."""
     import _numba_step as ns
     import numpy as np
 
@@ -214,12 +215,17 @@ def agreement(n_steps: int) -> dict:
              Case.of({"coupler_wire_diameter": 0.8, "thread_lead": 1.2})]
     designs = case_designs(cases)
     push = np.array([1.0, 0.0, 1.0, 1.0, 0.0])
-    load = np.array([500.0, 300.0, 800.0, 0.0, 600.0])
+    load = np.array([500.0, 300.0, 800.0, 0.0, 600.0])  # 0 N: the free screw, a rattling stack top
     freq = np.array([135.0, 150.0, 90.0, 210.0, 60.0])
     results = [ns.check_agreement(designs, push, load, freq, n_steps=n_steps, parallel=parallel)
                for parallel in (False, True)]
     worst = max(results, key=lambda r: r["worst"])
-    return {**worst, "periods_equal": all(r["periods_equal"] for r in results)}
+    run = int(np.argmax(worst["per_run"]))
+    return {"worst": worst["worst"], "worst_variable": worst["worst_variable"],
+            "worst_run_rounding": worst["per_run_rounding"][run],
+            "worst_well_conditioned": max(r["worst_well_conditioned"] for r in results),
+            "ok": all(ns.agrees(r, tolerance) for r in results), "n_steps": n_steps, "designs": worst["designs"],
+            "rounding_factor": ns.ROUNDING_FACTOR}
 
 
 def _uptime() -> str:
@@ -270,14 +276,16 @@ def main(argv=None) -> int:
     say(uptime_start)
 
     t0 = time.perf_counter()
-    agree = agreement(args.check_steps)
+    agree = agreement(args.check_steps, args.tolerance)
     say(f"agreement over {agree['n_steps']} steps, {agree['designs']} runs, serial and prange: worst relative "
-        f"difference {agree['worst']:.2e} ({agree['worst_variable']}), period counts equal: "
-        f"{agree['periods_equal']} ({time.perf_counter() - t0:.0f} s incl. compiles)")
-    if not (agree["worst"] <= args.tolerance and agree["periods_equal"]):
+        f"difference {agree['worst_well_conditioned']:.2e} on runs that do not amplify rounding; overall "
+        f"{agree['worst']:.2e} ({agree['worst_variable']}) on a run that itself diverges by "
+        f"{agree['worst_run_rounding']:.2e} when its start changes by 1e-15 "
+        f"({time.perf_counter() - t0:.0f} s incl. compiles)")
+    if not agree["ok"]:
         print(f"bench_kernel: the numba port disagrees with jaxworm's step ({agree['worst']:.3g} in "
-              f"{agree['worst_variable']} > {args.tolerance:g}); update benchmarks/_numba_step.py; nothing timed",
-              file=sys.stderr)
+              f"{agree['worst_variable']}, more than {args.tolerance:g} and than {agree['rounding_factor']:g} x "
+              "jaxworm's own rounding sensitivity); update benchmarks/_numba_step.py; nothing timed", file=sys.stderr)
         return 1
 
     rows = []
@@ -326,8 +334,10 @@ def main(argv=None) -> int:
         "repeats": args.repeats,
         "load_average": {"start": load_start, "end": mc.load_now()},
         "uptime": {"start": uptime_start, "end": uptime_end},
-        "agreement_worst_relative": agree["worst"],
+        "agreement_worst_relative": agree["worst_well_conditioned"],
+        "agreement_worst_relative_all_runs": agree["worst"],
         "agreement_worst_variable": agree["worst_variable"],
+        "agreement_worst_run_rounding_sensitivity": agree["worst_run_rounding"],
         "numba": numba.__version__,
         "machine": info,
         "rows": rows,
@@ -374,9 +384,13 @@ def _write_report(path: Path, summary: dict, table: str, agree: dict, argv) -> N
         f"Design-steps per second (useful steps: each run's own step count), median of {summary['repeats']} timed "
         f"runs, compile apart; {summary['settle_s']:g} s settling plus {N_MEASURE + 1} periods per run; jaxworm: "
         "one pinned process per core, each its own batch, started together; numba: serial on one pinned thread, "
-        "`prange` over both workers' runs on two threads. The port agreed with jaxworm's `simulate` to "
-        f"{agree['worst']:.1e} relative (worst: {agree['worst_variable']}) over {agree['n_steps']} steps of "
-        f"{agree['designs']} runs before anything was timed.", "",
+        "`prange` over both workers' runs on two threads. Before anything was timed the port was run beside "
+        f"jaxworm's `simulate` over {agree['n_steps']} steps of {agree['designs']} runs (designs, directions, "
+        f"loads 0..800 N, 60..210 Hz), serial and `prange`: every state variable agreed to "
+        f"{agree['worst_well_conditioned']:.1e} relative on the runs that do not amplify rounding; over all runs "
+        f"the largest difference was {agree['worst']:.1e} ({agree['worst_variable']}), "
+        f"on a run where jaxworm itself diverges by {agree['worst_run_rounding']:.1e} when its start changes "
+        "by 1e-15.", "",
         table, "",
         f"Two cores, prototype, batch {summary['batch']} per worker: jaxworm {summary['jaxworm_steps_per_s']:.3g}, "
         f"numba {summary['numba_steps_per_s']:.3g}, **ratio {summary['ratio']:.2f}**; one core: jaxworm "

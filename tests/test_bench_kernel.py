@@ -34,6 +34,7 @@ def test_port_agrees_with_jaxworm_step(batch):
     res = ns.check_agreement(designs, PUSH, LOAD_N, FREQUENCY_HZ, n_steps=STEPS, checkpoints=2, batch=prep)
     assert res["periods_equal"]
     assert res["worst"] <= 1e-9, (res["worst_variable"], res["worst"])
+    assert ns.agrees(res, 1e-9)
     # the run went somewhere: the drive moved the stack top and the load ramp reached the screw
     s, pos, periods, gap, vmax = ns.run(prep, LOAD_N, FREQUENCY_HZ, STEPS)
     assert np.all(np.abs(s[ns.STATE.index("v_t")]) > 0.0) and np.all(vmax > 0.0)
@@ -46,6 +47,7 @@ def test_check_finds_a_port_that_disagrees(batch):
     wrong = prep._replace(params=prep.params._replace(m_top=prep.params.m_top * (1.0 + 1e-6)))
     res = ns.check_agreement(designs, PUSH, LOAD_N, FREQUENCY_HZ, n_steps=STEPS, checkpoints=2, batch=wrong)
     assert res["worst"] > 1e-9
+    assert not ns.agrees(res, 1e-9)  # not excused as rounding: these runs do not amplify it
 
 
 def test_bench_refuses_bad_arguments():
