@@ -21,6 +21,7 @@ Floating-point operations are written in jaxworm's order, so the two agree to ro
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import namedtuple
 from functools import partial
@@ -378,15 +379,17 @@ def _jaxworm_runs(models, load, freq, dt_max, s0, n_steps, *, n_keep):
     return jax.vmap(one)(models, load, freq, dt_max, s0)
 
 
-#: Relative change of the start (a few ulp) with which jaxworm's own sensitivity to rounding is measured.
+#: Relative change (a few ulp) of jaxworm's start and parameters with which its own sensitivity to
+#: rounding is measured: each value times 1 + e and times 1 - e, two runs.
 ROUNDING_PERTURBATION = 1e-15
-#: A run whose port difference is within this many times jaxworm's own divergence under that change
-#: of the start agrees to rounding: measured port / self ratios are 0.1-2 (a rattling contact).
+#: A run whose port difference is within this many times jaxworm's own divergence under those changes
+#: agrees to rounding (measured port / own ratios: 0.3-4 on runs that amplify rounding).
 ROUNDING_FACTOR = 10.0
 
 
 def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000, checkpoints: int = 3,
-                    n_keep: int = 2, parallel: bool = False, batch: Batch | None = None) -> dict:
+                    n_keep: int = 2, parallel: bool = False, batch: Batch | None = None,
+                    tolerance: float = 1e-9) -> dict:
     """Relative differences between the port and jaxworm's ``simulate`` over ``n_steps`` steps.
 
     Both run from jaxworm's initial state to ``checkpoints`` evenly spaced step counts (the last one
@@ -395,32 +398,39 @@ def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000,
     make any rounding look large); the kept positions relative to the screw position's scale, the
     flank sentinel to the same scale, the speed sentinel relative to itself, period counts exactly.
 
-    Some runs amplify rounding: a stack top rattling on its nut with no load diverges from *itself*
-    by 1e-4 over 2700 steps when its start changes by 1e-15. So jaxworm also runs from its start
-    times (1 + ``ROUNDING_PERTURBATION``), and each run's own divergence is reported beside the port's
-    difference; :func:`agrees` judges each run against the larger of the tolerance and
-    ``ROUNDING_FACTOR`` times that divergence.
+    Some runs amplify rounding: a nut flying free between its flank and its face, or a stack top
+    rattling on its nut with no load, reaches contact a rounding error earlier or later, and a
+    contact's damper switches on at once. Such a run differs from *itself* by 1e-9..1e-7 over 3000
+    steps when its start and parameters change by 1e-15. So jaxworm also runs with every start value
+    and parameter (the direction aside) times 1 +- ``ROUNDING_PERTURBATION``, and each run's own
+    divergence is reported beside the port's difference; :func:`agrees` judges each run against the
+    larger of ``tolerance`` and ``ROUNDING_FACTOR`` times that divergence.
 
     ``batch`` (from :func:`prepare` of the same designs) is reused instead of derived again; the port
     runs on its ``params``, jaxworm on its ``models``. Returns a dict: ``worst`` (largest difference
     over every run), ``worst_variable``, ``per_variable``, ``per_run`` and ``per_run_rounding`` (lists,
     one value per run), ``worst_well_conditioned`` (largest difference over the runs whose own
-    divergence is below 1e-12), ``periods_equal``.
+    divergence is below ``tolerance / ROUNDING_FACTOR``; NaN if none), ``periods_equal``.
     """
     batch = prepare(designs, push) if batch is None else batch
     b = batch.params.push.shape[0]
     load = np.broadcast_to(np.asarray(load_N, np.float64), (b,))
     freq = np.broadcast_to(np.asarray(frequency_Hz, np.float64), (b,))
     s0 = mdl.State(*(jnp.asarray(batch.state0[v]) for v in range(N_STATE)))
-    s0_nudged = mdl.State(*(x * (1.0 + ROUNDING_PERTURBATION) for x in s0))
     counts = [int(round(n_steps * (c + 1) / checkpoints)) for c in range(checkpoints)]
     args = (batch.models, jnp.asarray(load), jnp.asarray(freq), jnp.asarray(batch.dt_max_s))
+    nudges = []
+    for e in (ROUNDING_PERTURBATION, -ROUNDING_PERTURBATION):
+        models = jax.tree_util.tree_map(lambda x, e=e: x * (1.0 + e), batch.models)
+        models = dataclasses.replace(models, push=batch.models.push)  # the direction stays exact
+        nudges.append(((models,) + args[1:], mdl.State(*(x * (1.0 + e) for x in s0))))
     ref_states, nudged_states, port_states = [], [], []
     for count in counts:
         pos, per, gap, vmax, s_end = _jaxworm_runs(*args, s0, jnp.int32(count), n_keep=n_keep)
         ref_states.append(np.stack([np.asarray(x) for x in s_end]))
-        nudged_states.append(np.stack([np.asarray(x) for x in
-                                       _jaxworm_runs(*args, s0_nudged, jnp.int32(count), n_keep=n_keep)[-1]]))
+        nudged_states.append([np.stack([np.asarray(x) for x in _jaxworm_runs(*a, s, jnp.int32(count),
+                                                                             n_keep=n_keep)[-1]])
+                              for a, s in nudges])
         ps, ppos, pper, pgap, pvmax = run(batch, load, freq, count, n_keep=n_keep, parallel=parallel)
         port_states.append(ps)
     ref = np.stack(ref_states)  # (checkpoints, 29, B)
@@ -428,7 +438,7 @@ def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000,
     scale = np.max(np.abs(ref), axis=0)  # (29, B)
     scale = np.where(scale > 0.0, scale, 1.0)
     state_err = np.max(np.abs(port - ref) / scale, axis=0)  # (29, B)
-    self_err = np.max(np.abs(np.stack(nudged_states) - ref) / scale, axis=(0, 1))  # (B,)
+    self_err = np.max(np.abs(np.stack(nudged_states) - ref[:, None]) / scale, axis=(0, 1, 2))  # (B,)
     per_var = {name: state_err[v] for v, name in enumerate(STATE)}
     pos_ref = np.asarray(pos).T  # (n_keep + 1, B)
     y_scale = np.maximum(np.max(np.abs(pos_ref), axis=0), np.max(np.abs(ref[:, 3:5]), axis=(0, 1)))
@@ -440,7 +450,7 @@ def check_agreement(designs, push, load_N, frequency_Hz, *, n_steps: int = 3000,
     per_run = np.nan_to_num(np.max(np.stack(list(per_var.values())), axis=0), nan=np.inf)  # (B,)
     per_var = {k: float(np.nan_to_num(np.max(v), nan=np.inf)) for k, v in per_var.items()}
     worst_name = max(per_var, key=per_var.get)
-    calm = self_err <= 1e-12
+    calm = ROUNDING_FACTOR * self_err <= tolerance
     return {"worst": per_var[worst_name], "worst_variable": worst_name, "per_variable": per_var,
             "per_run": per_run.tolist(), "per_run_rounding": self_err.tolist(),
             "worst_well_conditioned": float(np.max(per_run[calm])) if calm.any() else float("nan"),

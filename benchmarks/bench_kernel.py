@@ -8,9 +8,11 @@ numba is a benchmark extra: ``pip install -e ".[bench]"``.
 
 First the port (``benchmarks/_numba_step.py``) is checked against jaxworm's own ``simulate`` over a
 few thousand steps on several designs, loads, directions and frequencies, serial and ``prange``; if any
-state variable differs by more than ``--tolerance`` (relative), nothing is timed and the exit status
-is 1. Then, for each batch size and each of two batches -- the prototype at 500 N / 135 Hz, and a
-mixed batch (300..700 N, 100..300 Hz) -- median of ``--repeats`` timed runs, compile apart:
+state variable differs by more than ``--tolerance`` (relative) -- or, on a run that amplifies rounding,
+by more than ten times jaxworm's own divergence under a 1e-15 change of its start and parameters --
+nothing is timed and the exit status is 1. Then, for each batch size and each of two batches -- the
+prototype at 500 N / 135 Hz, and a mixed batch (300..700 N, 100..300 Hz) -- median of ``--repeats``
+timed runs, compile apart:
 
 * jaxworm, 1 core: one process pinned to one core (``os.sched_setaffinity``), one jax device, through
   the public kernel entry (:func:`jaxworm_kernel`);
@@ -211,14 +213,15 @@ def agreement(n_steps: int, tolerance: float) -> dict:
 
     from jaxworm.sweep import Case, case_designs
 
-    cases = [Case.of({}), Case.of({}), Case.of({}), Case.of({"stack_length": 1.2}),
+    longer = Case.of({"stack_length": 1.2})
+    cases = [Case.of({}), Case.of({}), Case.of({}), longer, longer,
              Case.of({"coupler_wire_diameter": 0.8, "thread_lead": 1.2})]
     designs = case_designs(cases)
-    push = np.array([1.0, 0.0, 1.0, 1.0, 0.0])
-    load = np.array([500.0, 300.0, 800.0, 0.0, 600.0])  # 0 N: the free screw, a rattling stack top
-    freq = np.array([135.0, 150.0, 90.0, 210.0, 60.0])
-    results = [ns.check_agreement(designs, push, load, freq, n_steps=n_steps, parallel=parallel)
-               for parallel in (False, True)]
+    push = np.array([1.0, 0.0, 1.0, 1.0, 1.0, 0.0])
+    load = np.array([500.0, 300.0, 800.0, 0.0, 200.0, 600.0])  # 0 N: the free screw, a rattling stack top
+    freq = np.array([135.0, 150.0, 90.0, 210.0, 210.0, 60.0])
+    results = [ns.check_agreement(designs, push, load, freq, n_steps=n_steps, parallel=parallel,
+                                  tolerance=tolerance) for parallel in (False, True)]
     worst = max(results, key=lambda r: r["worst"])
     run = int(np.argmax(worst["per_run"]))
     return {"worst": worst["worst"], "worst_variable": worst["worst_variable"],
@@ -280,7 +283,7 @@ def main(argv=None) -> int:
     say(f"agreement over {agree['n_steps']} steps, {agree['designs']} runs, serial and prange: worst relative "
         f"difference {agree['worst_well_conditioned']:.2e} on runs that do not amplify rounding; overall "
         f"{agree['worst']:.2e} ({agree['worst_variable']}) on a run that itself diverges by "
-        f"{agree['worst_run_rounding']:.2e} when its start changes by 1e-15 "
+        f"{agree['worst_run_rounding']:.2e} when its start and parameters change by 1e-15 "
         f"({time.perf_counter() - t0:.0f} s incl. compiles)")
     if not agree["ok"]:
         print(f"bench_kernel: the numba port disagrees with jaxworm's step ({agree['worst']:.3g} in "
@@ -389,8 +392,9 @@ def _write_report(path: Path, summary: dict, table: str, agree: dict, argv) -> N
         f"loads 0..800 N, 60..210 Hz), serial and `prange`: every state variable agreed to "
         f"{agree['worst_well_conditioned']:.1e} relative on the runs that do not amplify rounding; over all runs "
         f"the largest difference was {agree['worst']:.1e} ({agree['worst_variable']}), "
-        f"on a run where jaxworm itself diverges by {agree['worst_run_rounding']:.1e} when its start changes "
-        "by 1e-15.", "",
+        f"on a run where jaxworm itself diverges by {agree['worst_run_rounding']:.1e} when its start and "
+        f"parameters change by 1e-15 (a run is accepted within {agree['rounding_factor']:g} x that, "
+        "`_numba_step.check_agreement`).", "",
         table, "",
         f"Two cores, prototype, batch {summary['batch']} per worker: jaxworm {summary['jaxworm_steps_per_s']:.3g}, "
         f"numba {summary['numba_steps_per_s']:.3g}, **ratio {summary['ratio']:.2f}**; one core: jaxworm "
