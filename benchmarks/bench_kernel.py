@@ -319,8 +319,8 @@ def main(argv=None) -> int:
             f"(load {n['load']:.2f})")
     uptime_end = _uptime()
 
-    def rate(engine, cores_, batch, scenario=SCENARIOS[0]):
-        return next(r["steps_per_s"] for r in rows if r["engine"] == engine and r["cores"] == cores_
+    def rate(engine, cores_, batch, scenario=SCENARIOS[0], key="steps_per_s"):
+        return next(r[key] for r in rows if r["engine"] == engine and r["cores"] == cores_
                     and r["batch"] == batch and r["scenario"] == scenario)
 
     head = max(batches)
@@ -331,6 +331,11 @@ def main(argv=None) -> int:
         "jaxworm_one_core_steps_per_s": rate("jaxworm", 1, head),
         "numba_one_core_steps_per_s": rate("numba", 1, head),
         "ratio_one_core": rate("jaxworm", 1, head) / rate("numba", 1, head),
+        # per CPU-second of the engines' own processes: what other processes' load disturbs least
+        "jaxworm_steps_per_cpu_s": rate("jaxworm", 2, head, key="steps_per_cpu_s"),
+        "numba_steps_per_cpu_s": rate("numba", 2, head, key="steps_per_cpu_s"),
+        "ratio_per_cpu_s": rate("jaxworm", 2, head, key="steps_per_cpu_s") / rate("numba", 2, head,
+                                                                                  key="steps_per_cpu_s"),
         "batch": head,
         "scenario": SCENARIOS[0],
         "settle_s": settle_s,
@@ -399,7 +404,9 @@ def _write_report(path: Path, summary: dict, table: str, agree: dict, argv) -> N
         f"Two cores, prototype, batch {summary['batch']} per worker: jaxworm {summary['jaxworm_steps_per_s']:.3g}, "
         f"numba {summary['numba_steps_per_s']:.3g}, **ratio {summary['ratio']:.2f}**; one core: jaxworm "
         f"{summary['jaxworm_one_core_steps_per_s']:.3g}, numba {summary['numba_one_core_steps_per_s']:.3g} "
-        f"(ratio {summary['ratio_one_core']:.2f}).",
+        f"(ratio {summary['ratio_one_core']:.2f}). Per CPU-second of each engine's own processes, two cores: "
+        f"jaxworm {summary['jaxworm_steps_per_cpu_s']:.3g}, numba {summary['numba_steps_per_cpu_s']:.3g} "
+        f"(ratio {summary['ratio_per_cpu_s']:.2f}).",
     ]
     busy = max(summary["load_average"]["start"], summary["load_average"]["end"])
     if busy > 0.5:
