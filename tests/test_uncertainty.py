@@ -102,7 +102,8 @@ def test_bands_are_percentiles_over_the_models_and_skip_unusable_runs():
 
 def _readme_figures():
     text = README.read_text()
-    return re.findall(r"^\| (\d\d[a-c]?),", text, flags=re.M)
+    # the rows of the findings table start with the figure: "| 11, coupler wire ..." or "| 12a |"
+    return re.findall(r"^\|\s*(?:Fig\.\s*)?(1[1-5][a-c]?)\b[,| ]", text, flags=re.M)
 
 
 def test_a_finding_for_every_section_5_row_of_the_results():
