@@ -102,7 +102,8 @@ def test_bands_are_percentiles_over_the_models_and_skip_unusable_runs():
 
 def _readme_figures():
     text = README.read_text()
-    return re.findall(r"^\| (\d\d[a-c]?),", text, flags=re.M)
+    # the rows of the findings table start with the figure: "| 11, coupler wire ..." or "| 12a |"
+    return re.findall(r"^\|\s*(?:Fig\.\s*)?(1[1-5][a-c]?)\b[,| ]", text, flags=re.M)
 
 
 def test_a_finding_for_every_section_5_row_of_the_results():
@@ -131,3 +132,12 @@ def test_uncertainty_command_writes_its_files(tmp_path):
         x = float(r["fraction_holding"])
         assert math.isnan(x) or 0.0 <= x <= 1.0
     assert (out / "bands.png").stat().st_size > 0
+
+
+def test_only_models_that_reproduce_the_measured_speed_count():
+    load, lo, hi = unc.CONDITION
+    runs = [{"model": i, "factor": "", "value": 1.0, "load_N": load, "speed_mm_s": v, "power_density_W_per_kg": 1.0}
+            for i, v in enumerate([lo - 0.1, lo + 0.1, hi - 0.1, hi + 0.1, np.nan])]
+    runs.append({"model": 5, "factor": "stack_length", "value": 1.3, "load_N": load, "speed_mm_s": 2.0,
+                 "power_density_W_per_kg": 1.0})
+    assert unc.consistent_models(runs) == [1, 2]
