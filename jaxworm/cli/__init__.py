@@ -10,20 +10,22 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
 #: Modules that register sub-commands, in the order ``--help`` lists them.
 COMMAND_MODULES = ["run", "validate", "sweep", "design_cmds", "explore", "uncertainty"]
 
 
-def _use_all_cores() -> None:
-    """Expose every CPU core as a jax device, before jax starts, so batches shard over them."""
-    flag = "--xla_force_host_platform_device_count"
-    if "jax" in sys.modules or flag in os.environ.get("XLA_FLAGS", ""):
-        return
-    cores = os.cpu_count() or 1
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" {flag}={min(cores, 8)}").strip()
+def _configure_xla() -> None:
+    """jaxworm's XLA CPU options (:mod:`jaxworm.xla_flags`), before jax starts computing.
+
+    One jax device per process: the batch's lanes are independent, and two cores are used by two
+    pinned worker processes (:mod:`jaxworm.workers`), which measured faster than two devices of one
+    process sharing XLA's thread pool.
+    """
+    from jaxworm import xla_flags
+
+    xla_flags.configure()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -47,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    _use_all_cores()
+    _configure_xla()
     from ._common import UsageError
 
     parser = build_parser()
