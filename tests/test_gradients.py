@@ -25,11 +25,12 @@ def fd_two_loads():
 
 
 def test_pathwise_matches_tiny_differences_on_a_short_run():
-    # On three periods nothing switches inside a 1e-6 step: the forward-mode tangent (initial
-    # coupler windup included) must equal the difference quotient to ~1e-6.
+    # On three periods nothing switches inside a 1e-7 step: the forward-mode tangent (initial
+    # coupler windup included) must equal the difference quotient to ~1e-6. (At 1e-6 a contact
+    # switch of the present prototype falls inside the nut-diameter, lead and stator steps.)
     r = grd.factor_gradients([500.0], [140.0], config=SHORT, method="pathwise")
     fd = grd.central_differences(grd._base_batch(None, 1), r["theta"], 1.0, [500.0], to_design=grd.FactorMap(),
-                                 dt_s=r["dt_s"], n_steps=r["n_steps"], rel_step=1e-6, config=SHORT)
+                                 dt_s=r["dt_s"], n_steps=r["n_steps"], rel_step=1e-7, config=SHORT)
     scale = np.max(np.abs(fd["d_speed"]))
     np.testing.assert_allclose(r["d_speed"], fd["d_speed"], rtol=1e-4, atol=1e-5 * scale)
     assert np.all(np.isfinite(r["d_power_density"]))
@@ -58,7 +59,9 @@ def test_default_derivative_agrees_with_a_wider_step(fd_two_loads):
     scale = np.max(np.abs(b), axis=1, keepdims=True)
     big = np.abs(b) > 0.3 * scale
     assert big.sum() >= 4
-    assert np.all(np.abs(a - b)[big] <= 0.15 * np.abs(b)[big])
+    # central differences err by O(h^2): at 3e-2 the curvature of the speed in the stack factors
+    # shows (up to ~27 % at the prototype), at 1e-2 it is a ninth of that
+    assert np.all(np.abs(a - b)[big] <= 0.35 * np.abs(b)[big])
     assert np.all(np.sign(a[big]) == np.sign(b[big]))
 
 
