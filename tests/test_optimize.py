@@ -82,13 +82,16 @@ def test_short_optimisation_improves_and_is_verified(tmp_path):
 
 
 def test_settling_margin_and_its_jacobian():
-    # the last margin is 1 - K tau / T_settle, tau the rotor-coupler lag: 0.084 s for the prototype
+    # the last margin is 1 - K tau / T_settle, tau the rotor-coupler lag (~0.08 s for the prototype)
+    from jaxworm.model import derive
     from jaxworm.prototype import PROTOTYPE
+    from jaxworm.sweep import coupler_time_constant
 
     p = opt.Problem.make({"coupler_wire_diameter": (0.6, 1.8), "stator_diameter": (0.8, 1.5)},
                          config=RunConfig(settle_s=0.4))
     val, jac = opt._margins(PROTOTYPE, p, np.array([1.0, 1.0]))
-    assert 1.0 - val[-1] == pytest.approx(3.0 * 0.084 / 0.4, rel=0.05)
+    tau = float(coupler_time_constant(derive(PROTOTYPE)))
+    assert 1.0 - val[-1] == pytest.approx(3.0 * tau / 0.4, rel=0.05)
     # a thinner wire (softer coupler) and a larger stator (steeper motor curve) settle more slowly
     assert jac[-1, 0] > 0 and jac[-1, 1] < 0
     h = 1e-5
