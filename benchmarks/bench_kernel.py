@@ -70,11 +70,12 @@ def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, batch: 
     """
     import numpy as np
 
+    from jaxworm.engine import run_points
     from jaxworm.simulate import RunConfig
-    from jaxworm.sweep import evaluate_own_step
 
-    res = evaluate_own_step(designs, push, load_N, frequency_Hz, RunConfig(settle_s=settle_s, n_measure=N_MEASURE),
-                            batch=batch, settling=None)
+    # a start from rest, so that the settling time sets the run length (the steady start decides its own)
+    cfg = RunConfig(settle_s=settle_s, n_measure=N_MEASURE, start="rest")
+    res = run_points(designs, push, load_N, frequency_Hz, cfg, batch=batch, settling=None)
     return np.asarray(res["n_steps"], np.int64)
 
 
@@ -88,6 +89,9 @@ def _worker(core, commands, results, barrier) -> None:
         flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
         os.environ["XLA_FLAGS"] = flags.strip()
         import jaxworm  # noqa: F401  (float64 on before anything is traced)
+        from jaxworm import xla_flags
+
+        xla_flags.configure()  # the CPU option the command line and the sweep workers run with
 
         results.put(("ready", None))
         while (cmd := commands.get()) is not None:
