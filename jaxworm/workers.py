@@ -285,6 +285,7 @@ def _worker_init(slot_queue, warm: tuple | None, parent_pid: int, started) -> No
     slot = slot_queue.get()
     apply_slot(slot)
     import jaxworm  # noqa: F401  (float64 on, before anything is traced)
+
     from . import xla_flags
 
     xla_flags.configure()  # before the first computation of this process
