@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
 import sys
 from datetime import datetime, timezone
@@ -101,13 +100,9 @@ def _check_suffix(path: Path) -> str:
 
 
 def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    from .outputs import write_with  # the one atomic writer: same folder, fsync, rename
+
+    write_with(path, write)
 
 
 def write_table(frame, path: str | Path, meta: dict | None = None, *, float_format: str = "%.8g") -> Path:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -16,19 +17,37 @@ class UsageError(Exception):
 
 
 def number_list(text: str, *, name: str = "value") -> np.ndarray:
-    """Parse ``300,500,700`` or ``start:stop:step`` (stop included) into a float array."""
+    """Parse ``300,500,700`` or ``start:stop:step`` (stop included) into a float array.
+
+    Every entry must be a finite number (``1,,2`` and a trailing comma are refused, not skipped) and
+    a range expands to at most :data:`jaxworm.budget.MAX_LIST_VALUES` values.
+    """
+    from jaxworm.budget import MAX_LIST_VALUES
+
     text = text.strip()
     try:
         if ":" in text:
             parts = [float(p) for p in text.split(":")]
             if len(parts) != 3:
                 raise UsageError(f"a {name} range is start:stop:step, got {text!r}")
+            if not all(np.isfinite(parts)):
+                raise UsageError(f"a {name} range needs finite numbers, got {text!r}")
             start, stop, step = parts
             if step <= 0 or stop < start:
                 raise UsageError(f"a {name} range needs step > 0 and stop >= start, got {text!r}")
             count = int(np.floor((stop - start) / step + 1e-9)) + 1
+            if count > MAX_LIST_VALUES:
+                raise UsageError(f"the {name} range {text!r} has {count:.3g} values, more than {MAX_LIST_VALUES}; "
+                                 "use a larger step")
             return start + step * np.arange(count)
-        values = np.array([float(p) for p in text.split(",") if p.strip()])
+        items = [p.strip() for p in text.split(",")]
+        if not text:
+            raise UsageError(f"no {name}s given")
+        if any(not p for p in items):
+            raise UsageError(f"an empty entry in the {name} list {text!r}: use 300,500,700 or start:stop:step")
+        if len(items) > MAX_LIST_VALUES:
+            raise UsageError(f"{len(items)} {name}s, more than {MAX_LIST_VALUES}")
+        values = np.array([float(p) for p in items])
     except ValueError:
         raise UsageError(f"cannot read {name}s from {text!r}: use 300,500,700 or start:stop:step") from None
     if values.size == 0:
@@ -85,19 +104,98 @@ def positive_int(text: str) -> int:
     return _scalar(text, int, strict=True)
 
 
-def output_path(text: str) -> Path:
-    """An output file whose folder exists (or can be made) and is writable."""
-    path = Path(text)
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise argparse.ArgumentTypeError(f"cannot create folder {folder}: {exc.strerror}") from None
+def nonnegative_int(text: str) -> int:
+    """An integer >= 0."""
+    return _scalar(text, int, strict=False)
+
+
+def _nearest_folder(folder: Path) -> Path:
+    """``folder`` or, if it does not exist yet, the nearest folder above it that does; refused if that
+    is not a folder in which this process can create one (tried with a folder that is removed at once)."""
+    probe = folder
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot create folder {folder}: {probe} is a file")
+    if probe != folder:
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".jaxworm-probe-", dir=probe))
+        except OSError as exc:
+            raise argparse.ArgumentTypeError(f"cannot create folder {folder}: {exc.strerror}") from None
+    elif not os.access(probe, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"cannot write into {probe}")
+    return probe
+
+
+def _writable_target(path: Path) -> Path:
+    """``path`` if it can be written: not a folder, and its folder exists and is writable, or can be
+    created. Creates nothing: a refused run leaves no folder behind."""
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{path} is a folder, not a file")
-    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+    if path.exists() and not os.access(path, os.W_OK):
         raise argparse.ArgumentTypeError(f"cannot write {path}")
+    _nearest_folder(path.parent if str(path.parent) else Path("."))
     return path
+
+
+def output_path(text: str) -> Path:
+    """An output file whose folder exists or can be made, and is writable (nothing is created yet:
+    :mod:`jaxworm.outputs` makes the folder when it writes)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty file name")
+    return _writable_target(Path(text))
+
+
+def output_file(*suffixes: str, what: str = "table", usual: str | None = None):
+    """An ``--out``-style argument type: :func:`output_path` whose suffix is one of ``suffixes``
+    (``usual``, default the first, is the one suggested). ``--out F.png`` for a table is refused, not
+    written over by its figure."""
+    usual = usual or suffixes[0]
+
+    def parse(text: str) -> Path:
+        path = output_path(text)
+        if path.suffix.lower() not in suffixes:
+            shown = " or ".join(suffixes)
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: the {what} is written as {shown}, so name it {path.with_suffix(usual).name}"
+                + (" (its figure goes beside it as .png)" if what == "table" else ""))
+        return path
+
+    parse.__name__ = f"{what} file"
+    return parse
+
+
+def output_folder(text: str) -> Path:
+    """An output folder: an existing folder or one that can be made (made when the run writes)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty folder name")
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a file, not a folder")
+    _nearest_folder(path)
+    return path
+
+
+def add_budget_options(parser: argparse.ArgumentParser) -> None:
+    """``--max-steps``, ``--max-run-steps`` and ``--max-memory``: the limits of :mod:`jaxworm.budget`."""
+    from jaxworm import budget
+
+    parser.add_argument("--max-steps", type=positive_float, default=budget.DEFAULT_MAX_STEPS, metavar="N",
+                        help=f"refuse to start if all runs together would take more integration steps than this "
+                        f"(default {budget.DEFAULT_MAX_STEPS:g}, about half an hour on two cores)")
+    parser.add_argument("--max-run-steps", type=positive_float, default=budget.DEFAULT_MAX_RUN_STEPS, metavar="N",
+                        help=f"refuse to start if one run would take more integration steps than this "
+                        f"(default {budget.DEFAULT_MAX_RUN_STEPS:g})")
+    parser.add_argument("--max-memory", type=positive_float, default=None, metavar="GIB",
+                        help="refuse to start if the run would need more memory than this, in GiB (default: half "
+                        "of this machine's)")
+
+
+def check_budget(args, budget) -> None:
+    """Refuse (one line) a request above the limits of ``args`` (:func:`add_budget_options`)."""
+    mem = getattr(args, "max_memory", None)
+    budget.check(max_steps=getattr(args, "max_steps", None), max_run_steps=getattr(args, "max_run_steps", None),
+                 max_memory_bytes=None if mem is None else mem * 2**30)
 
 
 def add_direction(parser: argparse.ArgumentParser) -> None:
@@ -114,6 +212,7 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds of settling before speed is measured (default 0.4)")
     parser.add_argument("--measure-periods", type=positive_int, default=8, metavar="K",
                         help="even number of drive periods over which steady speed is measured (default 8)")
+    add_budget_options(parser)
 
 
 def run_config(args):

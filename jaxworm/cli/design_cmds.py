@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import csv
 import json
+import math
+import sys
 import time
 from pathlib import Path
 
@@ -11,12 +12,16 @@ import numpy as np
 
 from ._common import (
     UsageError,
+    add_budget_options,
     add_direction,
     add_run_options,
+    check_budget,
     frequencies_arg,
     loads_arg,
     nonnegative_float,
-    output_path,
+    nonnegative_int,
+    number_list,
+    output_file,
     positive_float,
     positive_int,
     run_config,
@@ -65,7 +70,7 @@ def register(sub) -> None:
                    help="relative step of the check difference (default 3e-3 for fd, 1e-2 for pathwise)")
     p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
                    help="coarse frequency grid of the peak search, Hz (default 40:300:20)")
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv")
+    p.add_argument("--out", type=output_file(".csv"), required=True, metavar="F.csv")
     add_run_options(p)
     p.set_defaults(func=_grad)
 
@@ -87,18 +92,18 @@ def register(sub) -> None:
     p.add_argument("--iterations", type=positive_int, default=40, metavar="K", help="Adam iterations (default 40)")
     p.add_argument("--lr", type=positive_float, default=0.15, metavar="ETA",
                    help="Adam learning rate in the sigmoid-reparametrised variables (default 0.15, cosine decay)")
-    p.add_argument("--screen", type=int, default=128, metavar="RUNS",
+    p.add_argument("--screen", type=nonnegative_int, default=128, metavar="RUNS",
                    help="start Adam from the best of a Latin-hypercube screening of this many runs (counted in "
                    "the budget; 0 starts from the prototype; default 128)")
     p.add_argument("--sweep-budgets", default="1", metavar="LIST",
                    help="sweep budgets as multiples of the optimiser's simulated runs (default 1)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
     p.add_argument("--settle-taus", type=nonnegative_float, default=3.0, metavar="K",
                    help="only designs whose rotor-coupler time constant fits K times into the settling time "
                    "count (their runs are steady; default 3; 0 turns the constraint off)")
     add_direction(p)
-    p.add_argument("--out", type=output_path, required=True, metavar="F.json")
-    p.add_argument("--plot", type=output_path, default=None, metavar="F.png",
+    p.add_argument("--out", type=output_file(".json", what="result"), required=True, metavar="F.json")
+    p.add_argument("--plot", type=output_file(".png", what="figure"), default=None, metavar="F.png",
                    help="PNG of the optimisation path (default: next to --out)")
     add_run_options(p)
     p.set_defaults(func=_optimize)
@@ -114,13 +119,14 @@ def register(sub) -> None:
                    "bond_layer_stiffness_N_per_m)")
     p.add_argument("--start", action="append", default=[], metavar="FIELD=VALUE", help="starting value (repeatable)")
     p.add_argument("--iterations", type=positive_int, default=12, metavar="K")
-    p.add_argument("--screen", type=int, default=32, metavar="K",
+    p.add_argument("--screen", type=nonnegative_int, default=32, metavar="K",
                    help="Latin-hypercube points (within 2x of the start either way) screened for LM starts; "
                    "0 starts from the given values only (default 32)")
     p.add_argument("--starts", type=positive_int, default=3, metavar="K",
                    help="LM runs: from the start and the best screened points (default 3)")
-    p.add_argument("--out", type=output_path, default=None, metavar="F.json", help="fit report (JSON)")
-    p.add_argument("--make-data", type=output_path, default=None, metavar="F.csv",
+    p.add_argument("--out", type=output_file(".json", what="fit report"), default=None, metavar="F.json",
+                   help="fit report (JSON)")
+    p.add_argument("--make-data", type=output_file(".csv", what="data table"), default=None, metavar="F.csv",
                    help="write synthetic data from the model (prototype with --truth changes) and exit")
     p.add_argument("--truth", action="append", default=[], metavar="FIELD=VALUE",
                    help="with --make-data: Design fields of the design that produces the data (repeatable)")
@@ -130,7 +136,7 @@ def register(sub) -> None:
                    metavar="LIST", help="with --make-data: frequencies in Hz (default 60,100,140,180,220)")
     p.add_argument("--noise", type=nonnegative_float, default=0.0, metavar="REL",
                    help="with --make-data: relative Gaussian noise on the speeds (e.g. 0.02)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
     add_direction(p)
     add_run_options(p)
     p.set_defaults(func=_calibrate)
@@ -147,13 +153,14 @@ def register(sub) -> None:
                    metavar="LIST", help="loads (N) that bracket the stall load (default 600,800,1000,1300,1600,2000,"
                    "2500)")
     p.add_argument("--workers", type=positive_int, default=1, metavar="K", help="sweep worker processes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
     p.add_argument("--optimum", type=Path, default=None, metavar="F.json", help="mark an optimize result on the plot")
     add_direction(p)
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv")
-    p.add_argument("--plot", type=output_path, default=None, metavar="F.png")
+    p.add_argument("--out", type=output_file(".csv"), required=True, metavar="F.csv")
+    p.add_argument("--plot", type=output_file(".png", what="figure"), default=None, metavar="F.png")
     p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
                    help="settling time (default: the sweep engine's)")
+    add_budget_options(p)
     p.set_defaults(func=_pareto)
 
 
@@ -161,12 +168,27 @@ def register(sub) -> None:
 
 
 def _grad(args) -> int:
+    from jaxworm import budget, outputs
     from jaxworm import gradients as grd
+    from jaxworm.factors import CONTINUOUS_FACTORS, design_from_settings
     from jaxworm.model import direction_weight
+    from jaxworm.simulate import DEFAULT_FREQUENCIES_HZ
 
     factors, material = _settings(args)
     cfg = run_config(args)
     check = args.check_step or (3e-3 if args.method == "fd" else 1e-2)
+    if args.rel_step >= 0.5 or check >= 0.5:
+        raise UsageError("--rel-step and --check-step are relative steps, each below 0.5")
+    design, _ = design_from_settings(args.set)
+    grid = np.asarray(DEFAULT_FREQUENCIES_HZ if args.frequencies is None else args.frequencies, float)
+    dt, m = budget.model_time_step(design, args.direction, cfg.dt_s)
+    budget.check_validity(grid, dt, m)
+    k = len(CONTINUOUS_FACTORS)
+    # the peak search (grid and 5 refined), the derivative and its check (1 + 2k runs each, k factors
+    # and the frequency); forward-mode tangents cost about k runs more per run
+    diff_runs = 1 + 2 * (k + 1)
+    runs = len(args.load) * (grid.size + 5 + diff_runs * (2 if args.method == "fd" else 1 + k))
+    check_budget(args, budget.evaluate_budget("grad", runs, float(grid.min()), dt, cfg, chunk=64))
     t = time.perf_counter()
     res = grd.peak_gradients(args.load, factors, material=material, direction=args.direction, config=cfg,
                              frequencies_Hz=args.frequencies, method=args.method,
@@ -183,10 +205,7 @@ def _grad(args) -> int:
                          "power_density_W_per_kg": float(res["power_density_W_per_kg"][i]),
                          "d_power_density_d_factor": g, "finite_difference": c,
                          "rel_diff": (g - c) / abs(c) if c != 0 else float("nan")})
-    with open(args.out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=GRAD_COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    outputs.write_csv_rows(args.out, GRAD_COLUMNS, rows)
     print(f"{args.method} derivative (rel. step {args.rel_step:g}) vs central difference (step {check:g}); "
           f"peak frequencies {', '.join(f'{f:g}' for f in res['theta'][:, -1])} Hz; "
           f"{time.perf_counter() - t:.0f} s")
@@ -211,6 +230,8 @@ def _parse_bounds(items):
             raise UsageError(f"a bound is FACTOR=LO:HI, got {text!r}") from None
         if not sep or not sep2:
             raise UsageError(f"a bound is FACTOR=LO:HI, got {text!r}")
+        if not all(math.isfinite(v) for v in out[name.strip().replace("-", "_")]):
+            raise UsageError(f"a bound needs finite numbers, got {text!r}")
     return out
 
 
@@ -218,16 +239,23 @@ def _parse_constraints(items):
     kw = {}
     for text in items:
         t = text.replace(" ", "")
-        if t.startswith("stall_load>="):
-            kw["min_stall_load_N"] = float(t.split(">=", 1)[1])
-        elif t.startswith("mass<="):
-            kw["max_mass_kg"] = float(t.split("<=", 1)[1])
+        for prefix, key, unit in (("stall_load>=", "min_stall_load_N", "N"), ("mass<=", "max_mass_kg", "kg")):
+            if t.startswith(prefix):
+                try:
+                    value = float(t[len(prefix):])
+                except ValueError:
+                    value = float("nan")
+                if not (math.isfinite(value) and value > 0):
+                    raise UsageError(f"constraint {text!r}: {prefix}{unit.upper()} needs a number > 0 {unit}")
+                kw[key] = value
+                break
         else:
             raise UsageError(f"unknown constraint {text!r}: use stall_load>=N or mass<=KG")
     return kw
 
 
 def _optimize(args) -> int:
+    from jaxworm import budget, outputs
     from jaxworm import factors as fct
     from jaxworm import optimize as opt
 
@@ -241,15 +269,19 @@ def _optimize(args) -> int:
             raise UsageError(f"unknown factor(s) {bad}; known: {', '.join(fct.CONTINUOUS_FACTORS)}")
         bounds = {n: bounds[n] for n in names}
     try:
-        budgets = [float(b) for b in args.sweep_budgets.split(",")]
-    except ValueError:
-        raise UsageError("--sweep-budgets is a comma-separated list of numbers") from None
+        budgets = [float(b) for b in number_list(args.sweep_budgets, name="sweep budget")]
+    except UsageError as exc:
+        raise UsageError(f"--sweep-budgets: {exc}") from None
+    if any(not b >= 0 for b in budgets):
+        raise UsageError(f"--sweep-budgets are multiples >= 0 of the optimiser's runs, got {args.sweep_budgets!r}")
     try:
         problem = opt.Problem.make(bounds, load_N=args.load, material=args.material, direction=args.direction,
                                    config=run_config(args), settle_taus=args.settle_taus,
                                    **_parse_constraints(args.constraint))
     except ValueError as e:
         raise UsageError(str(e)) from None
+    check_budget(args, budget.optimize_budget(problem, iterations=args.iterations, screen=args.screen,
+                                              sweep_factors=budgets))
     # each finished material is kept beside --out; a rerun of the same command picks them up
     partial = args.out.with_name(args.out.name + ".partial")
     settings = {"problem": opt._problem_dict(problem), "iterations": args.iterations, "lr": args.lr,
@@ -266,9 +298,7 @@ def _optimize(args) -> int:
 
     def keep(mat, res):
         done[mat] = res
-        tmp = partial.with_name(partial.name + ".tmp")
-        tmp.write_text(json.dumps({"settings": settings, "materials": done}, default=_json_default))
-        tmp.replace(partial)
+        outputs.write_text(partial, json.dumps({"settings": settings, "materials": done}, default=_json_default))
 
     def log(row):
         xs = " ".join(f"{n[:6]}={row[n]:.3f}" for n in problem.names)
@@ -280,10 +310,10 @@ def _optimize(args) -> int:
     res = opt.optimize_all(problem, iterations=args.iterations, learning_rate=args.lr, sweep_factors=budgets,
                            seed=args.seed, screen=args.screen, log=log, done=dict(done), on_material=keep)
     res["seconds"] = time.perf_counter() - t
-    args.out.write_text(json.dumps(res, indent=1, default=_json_default))
-    partial.unlink(missing_ok=True)
+    outputs.write_text(args.out, json.dumps(res, indent=1, default=_json_default))  # the result, then its figure
     plot = args.plot or args.out.with_suffix(".png")
-    _plot_path(res, plot)
+    outputs.write_with(plot, lambda tmp: _plot_path(res, tmp))
+    partial.unlink(missing_ok=True)  # every output is written: the finished materials are no longer needed
     for mat, r in res["materials"].items():
         jumps = ", ".join(f"{j['from_Hz']:.0f} -> {j['to_Hz']:.0f} Hz after iteration {j['after_iteration']}"
                           for j in r.get("frequency_jumps", []))
@@ -351,46 +381,126 @@ def _plot_path(res, path):
     plt.close(fig)
 
 
+def _design_fields(items, what: str, *, positive: bool) -> dict:
+    """``FIELD=VALUE`` items as {Design field: value}; unknown fields and non-numbers refused."""
+    import dataclasses
+
+    from jaxworm.design import Design
+
+    known = {f.name for f in dataclasses.fields(Design)}
+    out = {}
+    for text in items:
+        k, sep, v = text.partition("=")
+        k = k.strip()
+        if not sep or not k:
+            raise UsageError(f"{what} is FIELD=VALUE, got {text!r}")
+        if k not in known:
+            raise UsageError(f"{what} {text!r}: unknown Design field {k!r} (see jaxworm/design.py)")
+        try:
+            value = float(v)
+        except ValueError:
+            raise UsageError(f"{what} is FIELD=VALUE with a number, got {text!r}") from None
+        if not math.isfinite(value) or (positive and not value > 0):
+            raise UsageError(f"{what} {text!r}: needs a finite number{' > 0' if positive else ''}")
+        if k in out:
+            raise UsageError(f"{what} sets {k} twice")
+        out[k] = value
+    return out
+
+
+def _read_data(path: Path):
+    """The calibration data of ``path``, every row checked (one line naming the first bad row)."""
+    import csv
+
+    from jaxworm import calibrate as cal
+
+    if not path.is_file():
+        raise UsageError(f"no such data file: {path}")
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            names = reader.fieldnames or []
+            missing = [c for c in cal.DATA_COLUMNS if c not in names]
+            if missing:
+                raise UsageError(f"{path}: missing column(s) {', '.join(missing)}; need {', '.join(cal.DATA_COLUMNS)}")
+            rows = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise UsageError(f"cannot read {path}: {exc}") from None
+    if not rows:
+        raise UsageError(f"{path}: no data rows")
+    for line, row in enumerate(rows, start=2):
+        cells = [row.get(c) for c in cal.DATA_COLUMNS]
+        if any(c is None or not str(c).strip() for c in cells) or None in row:
+            raise UsageError(f"{path}, line {line}: every row needs the {len(cal.DATA_COLUMNS)} cells "
+                             f"{', '.join(cal.DATA_COLUMNS)}, got {','.join(str(c or '') for c in cells)!r}")
+        if row["direction"].strip() not in ("push", "pull"):
+            raise UsageError(f"{path}, line {line}: direction must be push or pull, got {row['direction']!r}")
+        try:
+            load, freq, speed = (float(row[c]) for c in cal.DATA_COLUMNS[1:])
+        except ValueError:
+            raise UsageError(f"{path}, line {line}: load_N, frequency_Hz and speed_mm_s must be numbers") from None
+        if not (math.isfinite(load) and load >= 0):
+            raise UsageError(f"{path}, line {line}: load_N must be finite and >= 0 N, got {row['load_N']!r}")
+        if not (math.isfinite(freq) and freq > 0):
+            raise UsageError(f"{path}, line {line}: frequency_Hz must be finite and > 0 Hz, "
+                             f"got {row['frequency_Hz']!r}")
+        if not math.isfinite(speed):
+            raise UsageError(f"{path}, line {line}: speed_mm_s must be a finite number, got {row['speed_mm_s']!r}")
+    return cal.read_data(path)
+
+
+def _check_runs(args, frequencies, design, cfg, n_rows: int, directions, *, fit: bool, n_params: int = 0):
+    """Validity of the frequencies for ``design`` and the budget of ``n_rows`` runs (a fit: many times)."""
+    from jaxworm import budget
+
+    for direction in sorted(set(directions)):
+        dt, m = budget.model_time_step(design, direction, cfg.dt_s)
+        budget.check_validity(frequencies, dt, m, what="frequency_Hz" if fit else "drive frequency")
+    f_low = float(np.min(frequencies))
+    if fit:
+        b = budget.calibrate_budget(n_rows, f_low, dt, cfg, n_params=n_params, iterations=args.iterations,
+                                    screen=args.screen, starts=args.starts)
+    else:
+        b = budget.evaluate_budget("calibrate", n_rows, f_low, dt, cfg)
+    check_budget(args, b)
+
+
 def _calibrate(args) -> int:
     import jaxworm
     from jaxworm import calibrate as cal
+    from jaxworm import outputs
 
     cfg = run_config(args)
-
-    def fields(items, what):
-        out = {}
-        for text in items:
-            k, sep, v = text.partition("=")
-            try:
-                out[k.strip()] = float(v)
-            except ValueError:
-                raise UsageError(f"{what} is FIELD=VALUE, got {text!r}") from None
-            if not sep:
-                raise UsageError(f"{what} is FIELD=VALUE, got {text!r}")
-        return out
-
     if args.make_data is not None:
-        truth = fields(args.truth, "--truth")
+        truth = _design_fields(args.truth, "--truth", positive=False)
         design = jaxworm.PROTOTYPE.replace(**truth) if truth else jaxworm.PROTOTYPE
+        _check_runs(args, args.frequencies, design, cfg, args.loads.size * args.frequencies.size, [args.direction],
+                    fit=False)
         data = cal.synthetic_data(design, args.loads, args.frequencies, direction=args.direction,
                                   noise_rel=args.noise, seed=args.seed, config=cfg)
-        cal.write_data(args.make_data, data)
+        outputs.write_with(args.make_data, lambda tmp: cal.write_data(tmp, data))
         print(f"wrote {len(data.load_N)} rows from the model ({truth or 'the prototype'}, noise {args.noise:g}) "
               f"to {args.make_data}")
         return 0
     if args.data is None:
         raise UsageError("give --data F.csv (or --make-data F.csv)")
-    if not args.data.is_file():
-        raise UsageError(f"no such data file: {args.data}")
-    data = cal.read_data(args.data)
+    start = _design_fields(args.start, "--start", positive=True)
+    data = _read_data(args.data)
     params = [p.strip() for p in args.params.split(",")] if args.params else list(cal.DEFAULT_PARAMETERS)
+    cal._check_params(params, jaxworm.PROTOTYPE)
+    design = jaxworm.PROTOTYPE.replace(**start) if start else jaxworm.PROTOTYPE
+    _check_runs(args, data.frequency_Hz, design, cfg, len(data.load_N), map(str, data.direction), fit=True,
+                n_params=len(params))
+    if np.nanmax(np.abs(data.speed_mm_s)) < 0.05:
+        print(f"note: every speed in {args.data} is below 0.05 mm/s; speed_mm_s is in mm/s (the prototype runs "
+              "at ~1-4 mm/s): speeds in m/s fit to a bound", file=sys.stderr)
 
     def log(row):
         vals = " ".join(f"{p}={row[p]:.5g}" for p in params)
         print(f"start {row['start']} it {row['iteration']:2d} rms {row['rms_mm_s']:.4f} mm/s | {vals}", flush=True)
 
     t = time.perf_counter()
-    res = cal.fit(data, params=params, start=fields(args.start, "--start"), config=cfg, iterations=args.iterations,
+    res = cal.fit(data, params=params, start=start, config=cfg, iterations=args.iterations,
                   screen=args.screen, starts=args.starts, seed=args.seed, log=log)
     res["seconds"] = time.perf_counter() - t
     for i, st in enumerate(res["starts"]):
@@ -407,20 +517,29 @@ def _calibrate(args) -> int:
         print(f"  {r['direction']} {r['load_N']:6.0f} N {r['frequency_Hz']:6.0f} Hz  data {r['speed_mm_s']:.4f}  "
               f"model {r['model_mm_s']:.4f}  residual {r['residual_mm_s']:+.4f}")
     if args.out is not None:
-        args.out.write_text(json.dumps(res, indent=1, default=_json_default))
+        outputs.write_text(args.out, json.dumps(res, indent=1, default=_json_default))
         print(f"wrote {args.out}")
     return 0
 
 
 def _pareto(args) -> int:
+    from jaxworm import budget, outputs, sweep
     from jaxworm import factors as fct
     from jaxworm import optimize as opt
-    from jaxworm import sweep
 
-    mats = [m.strip() for m in args.materials.split(",") if m.strip()]
+    mats = [m.strip() for m in args.materials.split(",")]
     for m in mats:
         if m not in fct.MATERIAL_NAMES:
-            raise UsageError(f"unknown material {m!r}; known: {', '.join(fct.MATERIAL_NAMES)}")
+            raise UsageError(f"unknown material {m!r} in --materials {args.materials!r}; known: "
+                             f"{', '.join(fct.MATERIAL_NAMES)}")
+    if len(set(mats)) != len(mats):
+        raise UsageError(f"--materials names a material twice: {args.materials!r}")
+    optimum = None
+    if args.optimum is not None:
+        try:
+            optimum = json.loads(args.optimum.read_text()).get("optimum")
+        except (OSError, ValueError, AttributeError) as exc:
+            raise UsageError(f"--optimum {args.optimum}: not an optimize result ({exc})") from None
     names = list(opt.DEFAULT_BOUNDS)
     lo = np.array([opt.DEFAULT_BOUNDS[n][0] for n in names])
     hi = np.array([opt.DEFAULT_BOUNDS[n][1] for n in names])
@@ -434,6 +553,9 @@ def _pareto(args) -> int:
             meta.append((m, f))
     loads = np.unique(np.r_[args.load, args.stall_loads])
     kw = {} if args.settle is None else {"config": _dc_replace(sweep.SWEEP_CONFIG, settle_s=args.settle)}
+    check_budget(args, budget.sweep_budget("pareto", cases, loads, args.direction, sweep.DEFAULT_GRID_HZ,
+                                           sweep.DEFAULT_REFINE_POINTS, kw.get("config", sweep.SWEEP_CONFIG),
+                                           sweep.DEFAULT_SETTLING))
     t = time.perf_counter()
     res = sweep.run_sweep(cases, loads, args.direction, workers=args.workers, **kw)
     nl = loads.size
@@ -453,10 +575,7 @@ def _pareto(args) -> int:
     for i, r in enumerate(rows):
         dominated = np.any(good & (pdv >= pdv[i]) & (stv >= stv[i]) & ((pdv > pdv[i]) | (stv > stv[i])))
         r["pareto"] = bool(good[i] and not dominated)
-    with open(args.out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    outputs.write_csv_rows(args.out, list(rows[0]), rows)
     front = sorted((r for r in rows if r["pareto"]), key=lambda r: r["stall_load_N"])
     print(f"{len(rows)} designs, {len(front)} on the front ({time.perf_counter() - t:.0f} s):")
     print(f"{'material':10s} {'stall N':>8s} {'PD W/kg':>8s} {'mass kg':>8s}  factors")
@@ -464,7 +583,7 @@ def _pareto(args) -> int:
         print(f"{r['material']:10s} {r['stall_load_N']:8.0f} {r['power_density_W_per_kg']:8.4f} {r['mass_kg']:8.3f}  "
               + " ".join(f"{n[:6]}={r[n]:.2f}" for n in names))
     plot = args.plot or args.out.with_suffix(".png")
-    _plot_pareto(rows, front, args, plot)
+    outputs.write_with(plot, lambda tmp: _plot_pareto(rows, front, args, tmp, optimum))
     print(f"wrote {args.out} and {plot}")
     return 0
 
@@ -500,7 +619,7 @@ def _dc_replace(cfg, **kw):
     return dataclasses.replace(cfg, **kw)
 
 
-def _plot_pareto(rows, front, args, path):
+def _plot_pareto(rows, front, args, path, optimum=None):
     from jaxworm.plotting import plt
 
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -516,11 +635,9 @@ def _plot_pareto(rows, front, args, path):
                        label=f"{m}: not settled or stall off the grid (not on the front)")
     ax.plot([r["stall_load_N"] for r in front], [r["power_density_W_per_kg"] for r in front], "k-o", ms=4,
             label="Pareto front")
-    if args.optimum is not None and args.optimum.is_file():
-        o = json.loads(args.optimum.read_text()).get("optimum")
-        if o:
-            ax.axhline(o["power_density_W_per_kg"], color="r", ls=":", lw=1,
-                       label=f"optimize result ({o.get('material')}, verified)")
+    if optimum:
+        ax.axhline(optimum["power_density_W_per_kg"], color="r", ls=":", lw=1,
+                   label=f"optimize result ({optimum.get('material')}, verified)")
     ax.set_xlabel("stall load (N)")
     ax.set_ylabel(f"peak power density at {args.load:g} N (W/kg)")
     ax.set_title("power density against stall load (Latin hypercube)")

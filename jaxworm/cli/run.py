@@ -10,12 +10,14 @@ import numpy as np
 from ._common import (
     Progress,
     UsageError,
+    add_budget_options,
     add_direction,
     add_run_options,
+    check_budget,
     frequencies_arg,
     loads_arg,
     nonnegative_float,
-    output_path,
+    output_file,
     positive_float,
     positive_int,
     run_config,
@@ -58,7 +60,9 @@ def register(sub) -> None:
     p.add_argument("--samples-per-cycle", type=positive_int, default=200, metavar="M",
                    help="rows written per drive period (default 200)")
     _add_design(p)
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV file to write")
+    add_budget_options(p)
+    p.add_argument("--out", type=output_file(".csv"), required=True, metavar="F.csv",
+                   help="CSV file to write (the figure goes beside it as F.png)")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("curve", help="speed against frequency at several loads (Fig. 10c)",
@@ -71,7 +75,8 @@ def register(sub) -> None:
     add_direction(p)
     add_run_options(p)
     _add_design(p)
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV file to write")
+    p.add_argument("--out", type=output_file(".csv"), required=True, metavar="F.csv",
+                   help="CSV file to write (the figure goes beside it as F.png)")
     p.set_defaults(func=cmd_curve)
 
     p = sub.add_parser("performance", help="peak speed and power against load (Fig. 10b, 10d)",
@@ -84,8 +89,19 @@ def register(sub) -> None:
     add_direction(p)
     add_run_options(p)
     _add_design(p)
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv", help="CSV file to write")
+    p.add_argument("--out", type=output_file(".csv"), required=True, metavar="F.csv",
+                   help="CSV file to write (the figure goes beside it as F.png)")
     p.set_defaults(func=cmd_performance)
+
+
+def check_operating_points(what, design, direction, frequencies, config=None, *, dt_s=None) -> tuple[float, object]:
+    """Refuse frequencies outside the model's validity range for ``design`` (:mod:`jaxworm.budget`);
+    the step the runs take and the model."""
+    from jaxworm import budget
+
+    dt, m = budget.model_time_step(design, direction, dt_s if config is None else config.dt_s)
+    budget.check_validity(frequencies, dt, m)
+    return dt, m
 
 
 def _lab_frame_table(design, direction, load, frequency, cycles, dt, samples):
@@ -129,15 +145,18 @@ def _lab_frame_table(design, direction, load, frequency, cycles, dt, samples):
 
 
 def cmd_simulate(args) -> int:
-    from jaxworm import plotting
+    from jaxworm import budget, outputs, plotting
 
     design = _design(args)
+    check_operating_points("simulate", design, args.direction, [args.frequency], dt_s=args.dt)
+    check_budget(args, budget.simulate_budget(design, args.direction, args.frequency, args.cycles,
+                                              args.samples_per_cycle, args.dt))
     t0 = time.perf_counter()
     df, dt = _lab_frame_table(design, args.direction, args.load, args.frequency, args.cycles, args.dt,
                               args.samples_per_cycle)
-    df.to_csv(args.out, index=False)
-    png = plotting.time_series(df, args.out.with_suffix(".png"),
-                               title=f"{args.direction} {args.load:g} N at {args.frequency:g} Hz")
+    outputs.write_frame(args.out, df)  # the table first, then its figure
+    png = outputs.write_with(args.out.with_suffix(".png"), lambda tmp: plotting.time_series(
+        df, tmp, title=f"{args.direction} {args.load:g} N at {args.frequency:g} Hz"))
     rows_per_period = int(round(len(df) / args.cycles))
     y = df["screw_um"].to_numpy()
     k = min(8, args.cycles // 2)
@@ -166,34 +185,50 @@ def _frame(res, direction, keys):
 
 
 def cmd_curve(args) -> int:
-    from jaxworm import plotting
+    from jaxworm import budget, outputs, plotting
     from jaxworm.simulate import operating_grid
 
     design = _design(args)
+    config = run_config(args)
+    dt, _ = check_operating_points("curve", design, args.direction, args.frequencies, config)
+    n = args.loads.size * args.frequencies.size
+    check_budget(args, budget.evaluate_budget("curve", n, float(np.min(args.frequencies)), dt, config))
     t0 = time.perf_counter()
-    res = operating_grid(design, args.loads, args.frequencies, args.direction, run_config(args),
+    res = operating_grid(design, args.loads, args.frequencies, args.direction, config,
                          progress=Progress("curve"))
     df = _frame(res, args.direction, ["frequency_Hz"])
-    df.to_csv(args.out, index=False)
-    png = plotting.speed_frequency(df, args.out.with_suffix(".png"))
+    outputs.write_frame(args.out, df)
+    png = outputs.write_with(args.out.with_suffix(".png"), lambda tmp: plotting.speed_frequency(df, tmp))
     print(f"{len(df)} operating points in {time.perf_counter() - t0:.1f} s (dt {res['dt_s']:.3g} s); "
           f"wrote {args.out} and {png}")
     return 0
 
 
+#: Frequencies the performance command's refinement adds around each coarse peak
+#: (:func:`jaxworm.simulate.peak_over_frequency`'s default).
+PERFORMANCE_REFINE_POINTS = 5
+
+
 def cmd_performance(args) -> int:
-    from jaxworm import broadcast_design, derive, performance, plotting
+    from jaxworm import broadcast_design, budget, derive, outputs, performance, plotting
     from jaxworm.simulate import peak_over_frequency
 
     design = _design(args)
-    t0 = time.perf_counter()
+    config = run_config(args)
+    dt, _ = check_operating_points("performance", design, args.direction, args.frequencies, config)
     loads = args.loads
+    f_low = float(np.min(args.frequencies))
+    check_budget(args, budget.combine(
+        "performance", budget.evaluate_budget("performance", loads.size * args.frequencies.size, f_low, dt, config),
+        budget.evaluate_budget("performance", loads.size * PERFORMANCE_REFINE_POINTS, f_low, dt, config)))
+    t0 = time.perf_counter()
     push = derive(design, args.direction).push
     res = peak_over_frequency(broadcast_design(design, loads.size), push, loads, args.frequencies,
-                              run_config(args), progress=Progress("performance"))
+                              config, refine_points=PERFORMANCE_REFINE_POINTS, progress=Progress("performance"))
     df = _frame(res, args.direction, ["best_frequency_Hz"])
-    df.to_csv(args.out, index=False)
-    png = plotting.performance(df, args.out.with_suffix(".png"), title=f"{args.direction}: peak over frequency")
+    outputs.write_frame(args.out, df)
+    png = outputs.write_with(args.out.with_suffix(".png"), lambda tmp: plotting.performance(
+        df, tmp, title=f"{args.direction}: peak over frequency"))
     summ = performance.summary(loads, res["speed_m_per_s"], res["mass_kg"][0])
     print(f"{len(loads)} loads in {time.perf_counter() - t0:.1f} s; peak power {summ['peak_power_W']:.3f} W "
           f"({summ['peak_power_density_W_per_kg']:.3f} W/kg) at {summ['rated_load_N']:.0f} N; "

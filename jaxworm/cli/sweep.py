@@ -9,14 +9,27 @@ chunks on disk and resume from them when run again with the same arguments.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import math
 import sys
 import time
 from pathlib import Path
 
-from ._common import Progress, UsageError, nonnegative_float, output_path, positive_int
+from ._common import (
+    Progress,
+    UsageError,
+    add_budget_options,
+    check_budget,
+    nonnegative_float,
+    nonnegative_int,
+    output_file,
+    output_folder,
+    positive_int,
+)
+
+#: Fewest base samples of ``sensitivity``: with fewer, the variance estimates of Saltelli's scheme
+#: give indices far outside [0, 1] (N = 1 gave S_T = 16.5).
+MIN_SOBOL_SAMPLES = 8
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -39,6 +52,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     from jaxworm.executors import add_executor_options
 
     add_executor_options(p)
+    add_budget_options(p)
 
 
 def _config(args, spec_config=None):
@@ -84,7 +98,8 @@ def _workers(args) -> int:
 
 
 def write_csv(rows: list[dict], path: Path) -> Path:
-    """Rows of a sweep as CSV (numbers with 6 significant digits, NaN as empty)."""
+    """Rows of a sweep as CSV (numbers with 6 significant digits, NaN as empty), written atomically."""
+    from jaxworm import outputs
     from jaxworm.sweep import CSV_COLUMNS
 
     def fmt(v):
@@ -92,14 +107,39 @@ def write_csv(rows: list[dict], path: Path) -> Path:
             return "" if math.isnan(v) else f"{v:.6g}"
         return v
 
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(CSV_COLUMNS))
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: fmt(row[k]) for k in CSV_COLUMNS})
-    tmp.replace(path)
-    return path
+    return outputs.write_csv_rows(path, CSV_COLUMNS, rows, fmt)
+
+
+def _check_specs(specs) -> None:
+    """Refuse specs whose values the model cannot take: a factor value that is not a number > 0
+    (a multiplier on the prototype; 0 divides by zero in the factor laws) and coarse frequencies
+    outside the model's validity range. Positive values outside the physical limits are run and
+    reported ``infeasible``."""
+    import jaxworm
+    from jaxworm import budget
+
+    for spec in specs:
+        src = getattr(spec, "source", "") or getattr(spec, "name", "spec")
+        for case in spec.cases():
+            for name, value in case.factors:
+                if not (math.isfinite(value) and value > 0.0):
+                    raise UsageError(f"{src}: {name} = {value:g}: a design factor is a multiplier on the prototype, "
+                                     "a number > 0")
+        if spec.grid_Hz is not None:
+            dt, m = budget.model_time_step(jaxworm.PROTOTYPE, spec.direction)
+            problems = budget.validity_problems(spec.grid_Hz, dt, m, what="frequencies.grid_Hz")
+            if problems:
+                raise UsageError(f"{src}: " + "; ".join(problems))
+
+
+def _check_grid(grid, what: str = "--frequencies") -> None:
+    import jaxworm
+    from jaxworm import budget
+
+    dt, m = budget.model_time_step(jaxworm.PROTOTYPE, "push")
+    problems = budget.validity_problems(grid, dt, m, what=what)
+    if problems:
+        raise UsageError("; ".join(problems))
 
 
 def _frame(rows):
@@ -133,6 +173,8 @@ def _warn_geometry(specs) -> None:
 
 
 def cmd_sweep(args) -> int:
+    from jaxworm import budget
+    from jaxworm import store as st
     from jaxworm import sweep as sw
     from jaxworm.plotting_sweep import sweep_figure
     from jaxworm.sweep_spec import GridSpec
@@ -143,30 +185,46 @@ def cmd_sweep(args) -> int:
     config = _config(args, spec.run_config(sw.SWEEP_CONFIG))
     grid = spec.grid_Hz or sw.DEFAULT_GRID_HZ
     refine = sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points
+    settling = _settling(args, spec.settling())
+    _check_specs([spec])
+    check_budget(args, budget.sweep_budget("sweep", spec.cases(), spec.loads_N, spec.direction, grid, refine, config,
+                                           settling))
     store = args.out.with_name(args.out.name + ".parts")
-    if args.fresh and store.exists():
-        sw.ChunkStore(store, "", 0).remove()
-    if isinstance(spec, GridSpec):  # several factors: one row per design and load (jaxworm.cli.explore)
-        return sweep_grid(args, spec, config=config, grid=grid, refine=refine, store=store, workers=_workers(args),
-                          settling=_settling(args, spec.settling()))
-    _warn_geometry([spec])
-    t0 = time.perf_counter()
-    res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine, config=config,
-                       chunk_points=args.chunk_points, workers=_workers(args), store=store, executor=_executor(args),
-                       progress=Progress(f"sweep {spec.name}"), settling=_settling(args, spec.settling()))
-    wall = time.perf_counter() - t0
-    rows = res.rows()
-    if args.out.suffix.lower() == ".parquet":  # with its provenance under the metadata key "jaxworm"
-        from jaxworm.tables import write_table
+    with st.locked(store):  # one run into this store and these outputs, until its last file is written
+        if args.fresh:
+            sw.ChunkStore.discard(store)
+        if isinstance(spec, GridSpec):  # several factors: one row per design and load (jaxworm.cli.explore)
+            rc = sweep_grid(args, spec, config=config, grid=grid, refine=refine, store=store,
+                            workers=_workers(args), settling=settling)
+            sw.ChunkStore.discard(store)  # after the table is written
+            return rc
+        _warn_geometry([spec])
+        t0 = time.perf_counter()
+        res = sw.run_sweep(spec.cases(), spec.loads_N, spec.direction, grid=grid, refine_points=refine,
+                           config=config, chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                           executor=_executor(args), progress=Progress(f"sweep {spec.name}"), settling=settling,
+                           keep_store=True)
+        wall = time.perf_counter() - t0
+        rows = res.rows()
+        if args.out.suffix.lower() == ".parquet":  # with its provenance under the metadata key "jaxworm"
+            from jaxworm.tables import write_table
 
-        write_table(_frame(rows), args.out, sweep_provenance(spec, config=config, grid=grid, refine=refine,
-                    settling=_settling(args, spec.settling()), workers=_workers(args), chunk_points=args.chunk_points))
-    else:
-        write_csv(rows, args.out)
-    if not args.no_plot:
-        sweep_figure(_frame(rows), args.out.with_suffix(".png"), title=spec.title)
+            write_table(_frame(rows), args.out, sweep_provenance(spec, config=config, grid=grid, refine=refine,
+                        settling=settling, workers=_workers(args), chunk_points=args.chunk_points))
+        else:
+            write_csv(rows, args.out)
+        if not args.no_plot:
+            _figure(sweep_figure, _frame(rows), args.out.with_suffix(".png"), title=spec.title)
+        sw.ChunkStore.discard(store)  # every output is written: the chunks are no longer needed
     _report(res, wall, args.out)
     return 0
+
+
+def _figure(plot, data, path, **kw):
+    """A figure written atomically (:mod:`jaxworm.outputs`) by a plotting function ``plot(data, path, **kw)``."""
+    from jaxworm import outputs
+
+    return outputs.write_with(path, lambda tmp: plot(data, tmp, **kw))
 
 
 def _report(res, wall, out) -> None:
@@ -179,6 +237,8 @@ def _report(res, wall, out) -> None:
 
 
 def cmd_study(args) -> int:
+    from jaxworm import budget, outputs
+    from jaxworm import store as st
     from jaxworm import sweep as sw
     from jaxworm.plotting_sweep import study_grid, sweep_figure
     from jaxworm.sweep_spec import paper_specs
@@ -186,11 +246,7 @@ def cmd_study(args) -> int:
     t0 = time.perf_counter()
     specs = paper_specs(args.specs)
     out = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"cannot create folder {out}: {exc.strerror}") from None
-    _warn_geometry(specs)
+    _check_specs(specs)
     # one batched run per group of specs that share loads, direction and run settings (the paper's
     # nine share them all, so this is one run)
     groups: dict[tuple, list] = {}
@@ -200,36 +256,51 @@ def cmd_study(args) -> int:
         refine = sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points
         key = (spec.loads_N, spec.direction, cfg, grid, refine, _settling(args, spec.settling()))
         groups.setdefault(key, []).append(spec)
-    tables, titles, total_steps, compute_s, workers = {}, {}, 0, 0.0, 1
-    for g, ((loads, direction, cfg, grid, refine, settling), members) in enumerate(groups.items()):
-        cases = [c for spec in members for c in spec.cases()]
-        store = out / ".chunks" / f"group{g}"
-        if args.fresh and store.exists():
-            sw.ChunkStore(store, "", 0).remove()
-        res = sw.run_sweep(cases, loads, direction, grid=grid, refine_points=refine, config=cfg,
-                           chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                           executor=_executor(args),
-                           progress=Progress(f"study ({len(members)} figures)"), settling=settling)
-        total_steps += res.info["simulated_steps"]
-        compute_s += res.info["compute_s"]
-        workers = max(workers, res.info["workers"])
-        rows = res.rows()
-        start = 0
-        for spec in members:
-            n = len(spec.cases()) * len(loads)
-            spec_rows = rows[start:start + n]
-            start += n
-            write_csv(spec_rows, out / f"{spec.name}.csv")
-            tables[spec.name] = _frame(spec_rows)
-            titles[spec.name] = spec.title
-            if not args.no_plot:
-                sweep_figure(tables[spec.name], out / f"{spec.name}.png", title=spec.title)
-    try:
-        (out / ".chunks").rmdir()
-    except OSError:
-        pass
+    check_budget(args, budget.combine("study", *(
+        budget.sweep_budget("study", [c for spec in members for c in spec.cases()], loads, direction, grid, refine,
+                            cfg, settling)
+        for (loads, direction, cfg, grid, refine, settling), members in groups.items())))
+    names = [f"{spec.name}.csv" for spec in specs]
     if not args.no_plot:
-        study_grid(tables, out / "study.png", titles=titles)
+        names += [f"{spec.name}.png" for spec in specs] + ["study.png"]
+    if outputs.OutputSet.interrupted(out):
+        print(f"note: an earlier run stopped while writing the files in {out} ({outputs.OutputSet.MARKER}); "
+              "writing them all again", file=sys.stderr)
+    chunks = out / ".chunks"
+    with st.locked(chunks):  # one study into this folder at a time, until its last file is written
+        _warn_geometry(specs)
+        tables, titles, total_steps, compute_s, workers, stores = {}, {}, 0, 0.0, 1, []
+        for g, ((loads, direction, cfg, grid, refine, settling), members) in enumerate(groups.items()):
+            cases = [c for spec in members for c in spec.cases()]
+            store = chunks / f"group{g}"
+            stores.append(store)
+            if args.fresh:
+                sw.ChunkStore.discard(store)
+            res = sw.run_sweep(cases, loads, direction, grid=grid, refine_points=refine, config=cfg,
+                               chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                               executor=_executor(args), keep_store=True,
+                               progress=Progress(f"study ({len(members)} figures)"), settling=settling)
+            total_steps += res.info["simulated_steps"]
+            compute_s += res.info["compute_s"]
+            workers = max(workers, res.info["workers"])
+            rows = res.rows()
+            start = 0
+            for spec in members:
+                n = len(spec.cases()) * len(loads)
+                tables[spec.name] = rows[start:start + n]
+                titles[spec.name] = spec.title
+                start += n
+        # every figure's numbers are in: write the set, tables first (the chunks stay until it is whole)
+        with outputs.OutputSet(out, "jaxworm study", names):
+            for spec in specs:
+                write_csv(tables[spec.name], out / f"{spec.name}.csv")
+            frames = {name: _frame(rows) for name, rows in tables.items()}
+            if not args.no_plot:
+                for spec in specs:
+                    _figure(sweep_figure, frames[spec.name], out / f"{spec.name}.png", title=spec.title)
+                _figure(study_grid, frames, out / "study.png", titles=titles)
+        for store in stores:
+            sw.ChunkStore.discard(store)
     wall = time.perf_counter() - t0
     n_rows = sum(len(t) for t in tables.values())
     rate = total_steps / compute_s if compute_s > 0 else float("nan")
@@ -242,53 +313,69 @@ def cmd_sensitivity(args) -> int:
     import numpy as np
     import pandas as pd
 
+    from jaxworm import budget, outputs
     from jaxworm import sensitivity as sa
+    from jaxworm import store as st
     from jaxworm import sweep as sw
+    from jaxworm.plotting_sweep import sensitivity_bars
 
     t0 = time.perf_counter()
     out = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"cannot create folder {out}: {exc.strerror}") from None
+    if args.samples < MIN_SOBOL_SAMPLES:
+        raise UsageError(f"--samples {args.samples}: Sobol indices need at least {MIN_SOBOL_SAMPLES} base samples "
+                         "(default 32)")
+    if args.frequencies is not None:
+        _check_grid(args.frequencies)
+        if len(args.frequencies) < 2:
+            raise UsageError("--frequencies needs at least two frequencies")
     rows, names = sa.saltelli_design(args.samples, seed=args.seed)
     nl = len(args.loads)
+    cases = [sw.Case.of(dict(zip(names, r, strict=True)), label="sample", value=float(i))
+             for i, r in enumerate(rows)]
+    config, settling = _config(args), _settling(args, sw.DEFAULT_SETTLING)
     if args.reanalyse:
         samples = _read_samples(out / "samples.csv", rows, names, args.loads)
     else:
-        cases = [sw.Case.of(dict(zip(names, r, strict=True)), label="sample", value=float(i))
-                 for i, r in enumerate(rows)]
-        store = out / ".chunks"
-        if args.fresh and store.exists():
-            sw.ChunkStore(store, "", 0).remove()
-        res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points,
-                           config=_config(args), chunk_points=args.chunk_points, workers=_workers(args), store=store,
-                           executor=_executor(args),
-                           progress=Progress("sensitivity"), settling=_settling(args, sw.DEFAULT_SETTLING))
-        samples = pd.DataFrame(rows, columns=names)
+        check_budget(args, budget.sweep_budget("sensitivity", cases, args.loads, "push", sa_grid(args),
+                                               args.refine_points, config, settling))
+    if outputs.OutputSet.interrupted(out):
+        print(f"note: an earlier run stopped while writing the files in {out} ({outputs.OutputSet.MARKER}); "
+              "writing them all again", file=sys.stderr)
+    store = out / ".chunks"
+    names_out = (["samples.csv"] if not args.reanalyse else []) + ["sensitivity.csv", "sensitivity.png"]
+    with st.locked(store):  # one run into this folder at a time, until its last file is written
+        if not args.reanalyse:
+            if args.fresh:
+                sw.ChunkStore.discard(store)
+            res = sw.run_sweep(cases, args.loads, "push", grid=sa_grid(args), refine_points=args.refine_points,
+                               config=config, chunk_points=args.chunk_points, workers=_workers(args), store=store,
+                               executor=_executor(args), keep_store=True, progress=Progress("sensitivity"),
+                               settling=settling)
+            samples = pd.DataFrame(rows, columns=names)
+            for j, load in enumerate(args.loads):
+                samples[f"power_density_W_per_kg_{load:g}N"] = res.power_density_W_per_kg.reshape(len(cases), nl)[:, j]
+                samples[f"best_frequency_Hz_{load:g}N"] = res.best_frequency_Hz.reshape(len(cases), nl)[:, j]
+                samples[f"status_{load:g}N"] = [sw.STATUS_NAMES[s] for s in res.status.reshape(len(cases), nl)[:, j]]
+            samples["mass_kg"] = res.mass_kg.reshape(len(cases), nl)[:, 0]
+        pd_ = np.stack([samples[f"power_density_W_per_kg_{load:g}N"].to_numpy(float) for load in args.loads], axis=1)
+        # a run without a usable frequency (its status is in samples.csv) counts as no power
+        bad = ~np.isfinite(pd_)
+        pd_ = np.where(bad, 0.0, pd_)
+        table = []
         for j, load in enumerate(args.loads):
-            samples[f"power_density_W_per_kg_{load:g}N"] = res.power_density_W_per_kg.reshape(len(cases), nl)[:, j]
-            samples[f"best_frequency_Hz_{load:g}N"] = res.best_frequency_Hz.reshape(len(cases), nl)[:, j]
-            samples[f"status_{load:g}N"] = [sw.STATUS_NAMES[s] for s in res.status.reshape(len(cases), nl)[:, j]]
-        samples["mass_kg"] = res.mass_kg.reshape(len(cases), nl)[:, 0]
-        samples.to_csv(out / "samples.csv", index=False, float_format="%.6g")
-    pd_ = np.stack([samples[f"power_density_W_per_kg_{load:g}N"].to_numpy(float) for load in args.loads], axis=1)
-    # a run without a usable frequency (its status is in samples.csv) counts as no power
-    bad = ~np.isfinite(pd_)
-    pd_ = np.where(bad, 0.0, pd_)
-    table = []
-    for j, load in enumerate(args.loads):
-        idx = sa.sobol_indices(pd_[:, j], args.samples, len(names), seed=args.seed)
-        for i, name in enumerate(names):
-            table.append({"load_N": float(load), "factor": name, "S1": idx["S1"][i], "S1_ci": idx["S1_ci"][i],
-                          "ST": idx["ST"][i], "ST_ci": idx["ST_ci"][i]})
-    tab = pd.DataFrame(table)
-    tab.to_csv(out / "sensitivity.csv", index=False, float_format="%.4g")
-    from jaxworm.plotting_sweep import sensitivity_bars
-
-    sensitivity_bars(tab, out / "sensitivity.png",
-                     title=f"Sobol indices of power density (Saltelli/Jansen, N = {args.samples}, "
-                     f"{len(rows)} designs; bars: 95% bootstrap intervals)")
+            idx = sa.sobol_indices(pd_[:, j], args.samples, len(names), seed=args.seed)
+            for i, name in enumerate(names):
+                table.append({"load_N": float(load), "factor": name, "S1": idx["S1"][i], "S1_ci": idx["S1_ci"][i],
+                              "ST": idx["ST"][i], "ST_ci": idx["ST_ci"][i]})
+        tab = pd.DataFrame(table)
+        with outputs.OutputSet(out, "jaxworm sensitivity", names_out):
+            if not args.reanalyse:
+                outputs.write_frame(out / "samples.csv", samples, float_format="%.6g")
+            outputs.write_frame(out / "sensitivity.csv", tab, float_format="%.4g")
+            _figure(sensitivity_bars, tab, out / "sensitivity.png",
+                    title=f"Sobol indices of power density (Saltelli/Jansen, N = {args.samples}, "
+                    f"{len(rows)} designs; bars: 95% bootstrap intervals)")
+        sw.ChunkStore.discard(store)
     wall = time.perf_counter() - t0
     print(f"sensitivity: {len(rows)} designs x {nl} loads, {int(bad.sum())} without a usable run; wrote "
           f"{out / 'sensitivity.csv'}, samples.csv and sensitivity.png; wall time {wall:.1f} s")
@@ -303,9 +390,12 @@ def _read_samples(path, rows, names, loads):
     import numpy as np
     import pandas as pd
 
-    if not path.exists():
+    if not path.is_file():
         raise UsageError(f"--reanalyse needs {path} from an earlier run")
-    samples = pd.read_csv(path)
+    try:
+        samples = pd.read_csv(path)
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise UsageError(f"{path} is not a samples table: {str(exc).splitlines()[0]}") from None
     cols = [f"power_density_W_per_kg_{load:g}N" for load in loads]
     missing = [c for c in list(names) + cols if c not in samples.columns]
     if missing:
@@ -350,8 +440,9 @@ def register(sub) -> None:
                        "run the same command again after an interruption to resume.")
     p.add_argument("spec", type=_spec_path, metavar="SPEC", help="sweep definition: a TOML file, or the name of a "
                    "shipped one (fig11 .. fig15, grid9)")
-    p.add_argument("--out", type=output_path, required=True, metavar="F.csv",
-                   help="table to write: .csv, or .parquet (with provenance in its metadata)")
+    p.add_argument("--out", type=output_file(".parquet", ".csv", usual=".csv"), required=True, metavar="F.csv",
+                   help="table to write: .csv, or .parquet (with provenance in its metadata); the figure goes "
+                   "beside it as F.png")
     p.add_argument("--no-plot", action="store_true", help="write the CSV only")
     _add_run_options(p)
     p.set_defaults(func=cmd_sweep)
@@ -359,7 +450,7 @@ def register(sub) -> None:
     p = sub.add_parser("study", help="the paper's nine design-factor figures in one batched run",
                        description="Run the nine paper-figure sweeps (sweeps/fig11..fig15) in one batched run; "
                        "write DIR/<fig>.csv and .png for each and DIR/study.png, and print the wall time.")
-    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
+    p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="folder for the results")
     p.add_argument("--specs", type=_folder, default=None, metavar="DIR",
                    help="folder of the sweep specs (default: the package's jaxworm/specs/)")
     p.add_argument("--no-plot", action="store_true", help="write the CSVs only")
@@ -370,16 +461,16 @@ def register(sub) -> None:
                        description="Sample the eight continuous factors together (Saltelli's scheme on Latin "
                        "hypercubes, N (d + 2) designs) and estimate first-order and total Sobol indices of the "
                        "power density at each load; write DIR/sensitivity.csv, samples.csv and sensitivity.png.")
-    p.add_argument("--out", type=_folder, required=True, metavar="DIR", help="folder for the results")
+    p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="folder for the results")
     p.add_argument("--samples", type=positive_int, default=32, metavar="N",
                    help="base sample size N (designs = N x 10; default 32: about 3 minutes on two idle cores)")
     p.add_argument("--loads", type=loads_arg, default=[300.0, 500.0, 700.0], metavar="LIST",
                    help="loads in N (default 300,500,700)")
     p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
                    help="coarse frequency grid in Hz (default 60,95,150,235)")
-    p.add_argument("--refine-points", type=int, default=2, metavar="R",
+    p.add_argument("--refine-points", type=nonnegative_int, default=2, metavar="R",
                    help="frequencies added around each coarse peak (default 2)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the samples and the bootstrap")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed of the samples and the bootstrap")
     p.add_argument("--reanalyse", action="store_true",
                    help="recompute the indices from DIR/samples.csv of an earlier run instead of simulating")
     _add_run_options(p)

@@ -13,7 +13,7 @@ import json
 import math
 import time
 
-from ._common import UsageError, add_run_options, positive_float, run_config
+from ._common import UsageError, add_run_options, check_budget, positive_float, run_config
 
 #: The default operating points: (direction, load N, frequency Hz).
 DEFAULT_POINTS = (("push", 300.0, 100.0), ("push", 500.0, 135.0), ("pull", 300.0, 150.0),
@@ -166,10 +166,28 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def check_points(args, points, config) -> None:
+    """Refuse points outside the model's validity range, and a comparison above the budget: every point
+    runs twice in jax (the first compiles) and once in the reference, as long as the lowest frequency's run."""
+    import jaxworm
+    from jaxworm import budget
+
+    f_low = min(freq for _, _, freq in points)
+    parts = []
+    for direction in sorted({d for d, _, _ in points}):
+        dt, m = budget.model_time_step(jaxworm.PROTOTYPE, direction, config.dt_s)
+        budget.check_validity([f for d, _, f in points if d == direction], dt, m)
+        n = sum(d == direction for d, _, _ in points)
+        parts.append(budget.evaluate_budget("validate", 3 * n, f_low, dt, config, chunk=1))
+    check_budget(args, budget.combine("validate", *parts))
+
+
 def cmd_validate(args) -> int:
     if args.tolerance > 0.02:
         raise UsageError("--tolerance is at most 0.02 (2%)")
-    result = compare(args.points, run_config(args), method=args.method, rtol=args.rtol,
+    config = run_config(args)
+    check_points(args, args.points, config)
+    result = compare(args.points, config, method=args.method, rtol=args.rtol,
                      tolerance=args.tolerance, stack_load=args.stack_load)
     if args.json:
         print(json.dumps(result, indent=2))
