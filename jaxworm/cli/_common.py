@@ -208,11 +208,26 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="largest integration step in seconds (default: 0.55 of the stability limit "
                         "of the stiffest mode, about 1.7e-6 s for the prototype); a step above the "
                         "limit is refused")
+    add_start_option(parser)
     parser.add_argument("--settle", type=nonnegative_float, default=0.4, metavar="S",
-                        help="simulated seconds of settling before speed is measured (default 0.4)")
+                        help="with --start rest: simulated seconds of settling before speed is measured "
+                        "(default 0.4)")
     parser.add_argument("--measure-periods", type=positive_int, default=8, metavar="K",
                         help="even number of drive periods over which steady speed is measured (default 8)")
     add_budget_options(parser)
+
+
+def add_start_option(parser: argparse.ArgumentParser, default: str | None = "steady") -> None:
+    """``--start steady|rest``: how a run reaches its steady state (see jaxworm.engine).
+
+    Not added where the command already has a ``--start`` of its own (``calibrate``'s starting
+    parameters); its runs are the fixed-length ones from rest of the gradients.
+    """
+    if "--start" in parser._option_string_actions:
+        return
+    parser.add_argument("--start", choices=("steady", "rest"), default=default,
+                        help="steady (default): extrapolate the slow coupler wind-up to its limit and measure "
+                        "once it has converged; rest: start with the motors at rest and settle for a time")
 
 
 def run_config(args):
@@ -220,7 +235,8 @@ def run_config(args):
 
     if args.measure_periods % 2:
         raise UsageError("--measure-periods must be even")
-    return RunConfig(settle_s=args.settle, n_measure=args.measure_periods, dt_s=args.dt)
+    return RunConfig(settle_s=args.settle, n_measure=args.measure_periods, dt_s=args.dt,
+                     start=getattr(args, "start", None) or "steady")
 
 
 class Progress:

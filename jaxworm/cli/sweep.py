@@ -19,6 +19,7 @@ from ._common import (
     Progress,
     UsageError,
     add_budget_options,
+    add_start_option,
     check_budget,
     nonnegative_float,
     nonnegative_int,
@@ -33,6 +34,7 @@ MIN_SOBOL_SAMPLES = 8
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
+    add_start_option(p, default=None)
     p.add_argument("--workers", type=positive_int, default=None, metavar="K",
                    help="worker processes, each pinned to one core (default: every core this process may use)")
     p.add_argument("--chunk-points", type=positive_int, default=64, metavar="P",
@@ -60,6 +62,8 @@ def _config(args, spec_config=None):
 
     cfg = spec_config or SWEEP_CONFIG
     changes = {}
+    if getattr(args, "start", None) is not None:
+        changes["start"] = args.start
     if args.settle is not None:
         changes["settle_s"] = args.settle
     if args.measure_periods is not None:
