@@ -41,8 +41,10 @@ from . import integrator, observables
 from .design import Design
 from .model import derive
 
-#: Runs per kernel call; per core, 128..256 designs keep the carried state in cache (PERF_NOTES).
-DEFAULT_BATCH = 128
+#: Runs per kernel call on a CPU. A call lasts as long as its longest lane, and steady starts differ
+#: in length (their rounds are adaptive), so small calls waste less: the nine-figure study took 88 s
+#: at 128, 60 s at 32 and 54 s at 16 on two quiet cores, with the same steps.
+DEFAULT_BATCH = 32
 #: Starts a run can take.
 STARTS = ("steady", "rest")
 
