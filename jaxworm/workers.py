@@ -29,9 +29,10 @@ import numpy as np
 
 from .design import Design
 
-#: Runs per kernel call by device kind: on a CPU core 128..256 designs keep the state in cache
-#: (PERF_NOTES); a GPU needs tens of thousands of lanes to fill its cores (the state is ~1 kB a lane).
-KERNEL_BATCH = {"cpu": 128, "gpu": 16384}
+#: Runs per kernel call by device kind: on a CPU core small calls (jaxworm.engine.DEFAULT_BATCH: a
+#: call lasts as long as its longest lane); a GPU needs tens of thousands of lanes to fill its cores
+#: (the state is ~1 kB a lane).
+KERNEL_BATCH = {"cpu": 32, "gpu": 16384}
 
 
 # Several processes share a GPU (the command's own and its workers): none may take the whole of its
