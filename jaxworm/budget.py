@@ -90,7 +90,9 @@ def run_steps(frequency_Hz, dt_s, *, settle_s=0.0, periods) -> np.ndarray:
     periods after it (``n_measure + 1`` for a speed, ``cycles`` for a time series).
     """
     f = np.asarray(frequency_Hz, float)
-    return (np.asarray(settle_s, float) * f + np.asarray(periods, float)) * steps_per_period(f, dt_s)
+    # the engine settles for whole periods of the run's own frequency
+    settle_periods = np.ceil(np.asarray(settle_s, float) * f - 1e-9)
+    return (settle_periods + np.asarray(periods, float)) * steps_per_period(f, dt_s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,7 +223,7 @@ def evaluate_budget(what: str, n_runs: int, lowest_frequency_Hz: float, dt_s: fl
     """Runs of :func:`jaxworm.simulate.evaluate` (one run length for the batch: settling plus
     ``n_measure + 1`` periods of its lowest frequency)."""
     return batch_budget(what, n_runs, lowest_frequency_Hz, dt_s, settle_s=config.settle_s,
-                        periods=config.n_measure + 1, chunk=chunk)
+                        periods=config.n_measure, chunk=chunk)
 
 
 def sweep_budget(what: str, cases, loads_N, direction: str, grid_Hz, refine_points: int, config, settling, *,
@@ -256,12 +258,12 @@ def sweep_budget(what: str, cases, loads_N, direction: str, grid_Hz, refine_poin
         dt = np.minimum(dt, config.dt_s)
     # the refinement lies inside the grid: its runs cost about what the grid's middle costs
     freqs = np.concatenate([grid, np.full(int(refine_points), grid[len(grid) // 2])])
-    per_run = run_steps(freqs[None, :], dt[:, None], settle_s=settle[:, None], periods=config.n_measure + 1)
+    per_run = run_steps(freqs[None, :], dt[:, None], settle_s=settle[:, None], periods=config.n_measure)
     feasible_share = feas.size / pick.size
     points = len(cases) * n_loads * feasible_share
     steps = float(points * np.mean(per_run.sum(axis=1)))
     worst = np.unravel_index(np.argmax(per_run), per_run.shape)
-    detail = (f"{settle[worst[0]]:.3g} s settling and {config.n_measure + 1} periods at {freqs[worst[1]]:g} Hz "
+    detail = (f"{settle[worst[0]]:.3g} s settling and {config.n_measure} periods at {freqs[worst[1]]:g} Hz "
               f"with dt {dt[worst[0]]:.3g} s")
     memory = float(sw.DEFAULT_BATCH * LANE_BYTES + len(cases) * 8 * 160 + len(cases) * n_loads * 8 * 24)
     return Budget(what, int(round(points * freqs.size)), steps, float(per_run.max()), memory, detail)

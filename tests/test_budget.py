@@ -16,7 +16,9 @@ def test_run_steps_is_settling_and_periods_times_steps_per_period():
 
 @pytest.mark.parametrize("refine", [0, 2])
 def test_the_sweep_estimate_matches_the_steps_a_sweep_simulates(refine):
-    cfg = RunConfig(settle_s=0.02, n_measure=2)
+    # a start from rest: its length is what the estimate counts (a steady start's rounds are
+    # adaptive, bounded by max_settle_s)
+    cfg = RunConfig(settle_s=0.02, n_measure=2, start="rest")
     cases = sw.one_factor_cases("stack_length", [0.8, 1.0, 1.2]) + sw.one_factor_cases("thread_lead", [3.0])
     grid = (110.0, 150.0, 200.0)
     est = budget.sweep_budget("test", cases, [300.0], "push", grid, refine, cfg, None)

@@ -235,8 +235,9 @@ def run_config(args):
 
     if args.measure_periods % 2:
         raise UsageError("--measure-periods must be even")
+    start = getattr(args, "start", None)  # calibrate's --start is a list of starting values instead
     return RunConfig(settle_s=args.settle, n_measure=args.measure_periods, dt_s=args.dt,
-                     start=getattr(args, "start", None) or "steady")
+                     start=start if isinstance(start, str) else "steady")
 
 
 class Progress:
