@@ -94,16 +94,6 @@ def _describe_holder(text: str, folder: Path) -> str:
             "this run another output")
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def acquire(folder: str | Path) -> str:
     """Take the lock of the store ``folder`` (created if absent) for this process; a key for
     :func:`release`. Raises :class:`StoreLocked` naming the holder if another process has it."""
@@ -159,7 +149,7 @@ def _lock_fd(fd: int, path: Path, folder: Path) -> None:
     except ValueError:
         info = {}
     if info.get("pid") and info.get("pid") != os.getpid():
-        if info.get("host") != socket.gethostname() or _pid_alive(int(info["pid"])):
+        if info.get("host") != socket.gethostname() or outputs.pid_alive(int(info["pid"])):
             raise StoreLocked(_describe_holder(json.dumps(info), folder))
 
 
