@@ -99,7 +99,7 @@ def measure(designs: list) -> list[dict]:
     n_d, n_l = len(designs), LOADS_N.size
     batch = jax.tree_util.tree_map(lambda *xs: np.repeat(np.asarray(xs, float), n_l), *designs)
     loads = np.tile(LOADS_N, n_d)
-    res = peak_over_frequency(batch, 1.0, loads, FREQUENCIES_HZ, CONFIG, chunk_size=512)
+    res = peak_over_frequency(batch, 1.0, loads, FREQUENCIES_HZ, CONFIG)
     out = []
     for i in range(n_d):
         sl = slice(i * n_l, (i + 1) * n_l)
