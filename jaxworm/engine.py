@@ -141,7 +141,7 @@ def _kernel(designs, push, load, freq, dt_cap, steady_tol, settle_min, settling,
 
     speed, remaining, code, mass = jax.vmap(post)(models, crit, plans, settled, rec.period, rec.block_ratio,
                                                   rec.block_periods, rec.capped, freq)
-    return speed, remaining, code, mass, rec.steps, rec.rounds
+    return speed, remaining, code, mass, rec.steps, rec.rounds, 1.0 / (freq * plans.steps_per_period)
 
 
 def _check_points(load, freq, push):
@@ -171,7 +171,8 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     :class:`jaxworm.sweep.Settling` or None: ``config.settle_s`` for every design). Returns numpy
     arrays of shape (n,): ``speed_m_per_s``, ``steadiness`` (the relaxation still to come, relative),
     ``status`` (codes of :data:`jaxworm.observables.STATUS_NAMES`), ``mass_kg``, ``n_steps`` (steps
-    each run recorded), ``power_W`` and ``power_density_W_per_kg``.
+    each run recorded), ``rounds`` (extrapolations made), ``dt_s`` (each run's step), ``power_W`` and
+    ``power_density_W_per_kg``.
     """
     from .simulate import RunConfig
 
@@ -186,7 +187,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     static = dict(start=config.start, config=config.static_part())
     sharding, n_dev = _sharding()
     chunk = int(math.ceil(batch / n_dev) * n_dev)
-    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps", "rounds")
+    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps", "rounds", "dt_s")
     out = {k: np.empty(n) for k in keys}
     if n == 0:
         return _finish(out, load)

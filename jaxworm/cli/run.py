@@ -199,7 +199,7 @@ def cmd_curve(args) -> int:
     df = _frame(res, args.direction, ["frequency_Hz"])
     outputs.write_frame(args.out, df)
     png = outputs.write_with(args.out.with_suffix(".png"), lambda tmp: plotting.speed_frequency(df, tmp))
-    print(f"{len(df)} operating points in {time.perf_counter() - t0:.1f} s (dt {res['dt_s']:.3g} s); "
+    print(f"{len(df)} operating points in {time.perf_counter() - t0:.1f} s (dt up to {np.max(res['dt_s']):.3g} s); "
           f"wrote {args.out} and {png}")
     return 0
 
