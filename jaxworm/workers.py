@@ -286,10 +286,9 @@ def _worker_init(slot_queue, warm: tuple | None, parent_pid: int, started) -> No
     slot = slot_queue.get()
     apply_slot(slot)
     import jaxworm  # noqa: F401  (float64 on, before anything is traced)
-
-    from . import xla_flags
-
-    xla_flags.configure()  # before the first computation of this process
+    # XLA options come with the parent's environment (the command line sets jaxworm's, see
+    # jaxworm.xla_flags): a worker compiling with other options than its parent would round
+    # differently, and a chunk must not depend on where it ran
 
     started.put(("ready", os.getpid(), -1))
     if warm is not None:  # compile the kernel now, while the parent prepares the sweep

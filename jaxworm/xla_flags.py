@@ -4,11 +4,14 @@ jaxworm's integration step is one XLA while loop of a few dozen small fusions. X
 dispatches every fusion of a loop body as its own task unless the loop is "small"; for a step of a
 few microseconds that dispatch is a quarter to half of the time (PERF_NOTES). Raising
 ``xla_cpu_small_while_loop_byte_threshold`` lets XLA run the whole loop body inline: 1.3-2.4x more
-steps per second on this kind of machine, and the same numbers to the last bit (the option changes
-how the loop is executed, not what it computes).
+steps per second on this kind of machine, and the same numbers to rounding (a few 1e-15 per step: the
+option changes how the loop is executed and how XLA fuses it, not the model; the nuts' chaotic
+chatter can amplify that to ~1e-5 in a run's speed, so results to be compared bit for bit must be
+made with the same options). Worker processes take the
+options from their parent's environment, so a sweep's chunks are computed alike wherever they run.
 
 The options must be in ``XLA_FLAGS`` before jax initialises its backends (at the first computation,
-not at import). The command line and the worker processes call :func:`configure` first thing; a
+not at import). The command line calls :func:`configure` first thing (its workers inherit it); a
 notebook user who wants the speed calls ``jaxworm.xla_flags.configure()`` right after importing
 jaxworm, before computing anything, or exports the same ``XLA_FLAGS``. Importing jaxworm itself
 changes nothing.
