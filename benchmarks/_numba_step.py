@@ -285,18 +285,18 @@ def _integrate(q, b, load_N, n, dt, stroke, n_steps, s, out_pos, out_int, out_f)
         spl2 = -0.5 * f_spl * math.tanh(v_s2 / v_spl)
 
         # semi-implicit Euler: velocities from the forces, positions from the new velocities [integrator.step]
-        v_A = v_A + dt * (-f_mount - f_am + w * support) / m_A
-        v_M = v_M + dt * (f_am - f_mb) / m_M
-        v_B = v_B + dt * (f_mb + wp * support) / m_B
-        v_s1 = v_s1 + dt * (fs_d - f_sc - w * load + spl1) / m_s1
-        v_s2 = v_s2 + dt * (fs_h + f_sc - wp * load + spl2) / m_s2
-        v_d = v_d + dt * (fn_d + p_face) / m_nut
-        v_h = v_h + dt * (fn_h + p_hold) / m_nut
-        v_t = v_t + dt * (f_stack - p_face) / m_top
-        w_d = w_d + dt * (tq_d + t_face_d + tc_d) / J_nut
-        w_h = w_h + dt * (tq_h + t_face_h + tc_h) / J_nut
-        wr_d = wr_d + dt * (tm_d - tc_d) / J_rotor
-        wr_h = wr_h + dt * (tm_h - tc_h) / J_rotor
+        v_A = v_A + (dt / m_A) * (-f_mount - f_am + w * support)
+        v_M = v_M + (dt / m_M) * (f_am - f_mb)
+        v_B = v_B + (dt / m_B) * (f_mb + wp * support)
+        v_s1 = v_s1 + (dt / m_s1) * (fs_d - f_sc - w * load + spl1)
+        v_s2 = v_s2 + (dt / m_s2) * (fs_h + f_sc - wp * load + spl2)
+        v_d = v_d + (dt / m_nut) * (fn_d + p_face)
+        v_h = v_h + (dt / m_nut) * (fn_h + p_hold)
+        v_t = v_t + (dt / m_top) * (f_stack - p_face)
+        w_d = w_d + (dt / J_nut) * (tq_d + t_face_d + tc_d)
+        w_h = w_h + (dt / J_nut) * (tq_h + t_face_h + tc_h)
+        wr_d = wr_d + (dt / J_rotor) * (tm_d - tc_d)
+        wr_h = wr_h + (dt / J_rotor) * (tm_h - tc_h)
         y_A = y_A + dt * v_A
         y_M = y_M + dt * v_M
         y_B = y_B + dt * v_B
