@@ -57,8 +57,9 @@ from . import factors as fct
 from . import gradients as grd
 from . import observables
 from .design import Design
+from .engine import usable
 from .model import derive, direction_weight
-from .simulate import RunConfig, _usable, choose_time_step
+from .simulate import RunConfig, choose_time_step
 from .sweep import Settling, _design_costs, coupler_time_constant, peak_chunk, settle_time
 
 #: Search box of every factor (multiplication factors on the prototype): wide, and inside every
@@ -276,7 +277,7 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
         r0 = grd.plain_values(grd._base_batch(base_m, th.shape[0]), th, w, ld, to_design=fmap, dt_s=dt,
                               n_steps=n_steps, config=p.config)
         runs += th.shape[0]
-        return _usable(r0["speed_m_per_s"], r0["status"]).reshape(freqs.shape)
+        return usable(r0["speed_m_per_s"], r0["status"]).reshape(freqs.shape)
 
     if f0 is None:
         # start at the best of a coarse geometric frequency grid

@@ -66,8 +66,8 @@ class RunConfig:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
         if self.dt_s is not None and not self.dt_s > 0.0:
             raise ValueError(f"the time step must be positive, got {self.dt_s}")
-        if self.start not in ("steady", "rest"):
-            raise ValueError(f"unknown start {self.start!r}; use 'steady' or 'rest'")
+        if self.start not in engine.STARTS:
+            raise ValueError(f"unknown start {self.start!r}; use one of {engine.STARTS}")
         if (self.warm_periods < 1 or not 0 <= self.max_rounds <= 12 or self.settle_periods < 0
                 or not self.block_taus > 0.0 or not self.jump_tol > 0.0):
             raise ValueError("warm_periods >= 1, 0 <= max_rounds <= 12, settle_periods >= 0, block_taus > 0 "
@@ -237,10 +237,6 @@ def operating_grid(design: Design, loads_N, frequencies_Hz, direction: str = "pu
     shaped = {k: (v.reshape(ll.shape) if isinstance(v, np.ndarray) and v.shape == (n,) else v) for k, v in res.items()}
     shaped["load_N"], shaped["frequency_Hz"] = ll, ff
     return shaped
-
-
-def _usable(speed, status):
-    return engine.usable(speed, status)
 
 
 def peak_over_frequency(designs: Design, push, load_N, frequencies_Hz=DEFAULT_FREQUENCIES_HZ,

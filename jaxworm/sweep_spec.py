@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from . import factors as fct
+from .engine import STARTS
 from .model import DIRECTIONS
 from .simulate import RunConfig
 
@@ -365,8 +366,8 @@ def _operating(src, data, varied: set[str]) -> dict:
                     raise _err(src, "run.n_measure", f"must be an even integer >= 2, got {v!r}")
                 run[k] = v
             elif k == "start":
-                if v not in ("steady", "rest"):
-                    raise _err(src, "run.start", f"must be 'steady' or 'rest', got {v!r}")
+                if v not in STARTS:
+                    raise _err(src, "run.start", f"must be one of {', '.join(STARTS)}, got {v!r}")
                 run[k] = v
             else:
                 run[k] = _number(src, f"run.{k}", v, nonneg=True)

@@ -223,9 +223,11 @@ def add_start_option(parser: argparse.ArgumentParser, default: str | None = "ste
     Not added where the command already has a ``--start`` of its own (``calibrate``'s starting
     parameters); its runs are the fixed-length ones from rest of the gradients.
     """
+    from jaxworm.engine import STARTS
+
     if "--start" in parser._option_string_actions:
         return
-    parser.add_argument("--start", choices=("steady", "rest"), default=default,
+    parser.add_argument("--start", choices=STARTS, default=default,
                         help="steady (default): extrapolate the slow coupler wind-up to its limit and measure "
                         "once it has converged; rest: start with the motors at rest and settle for a time")
 
