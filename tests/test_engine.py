@@ -88,6 +88,34 @@ def test_every_lane_records_its_own_plan(prototype):
         assert steps % n == 0  # whole periods of its own frequency
 
 
+def test_lanes_working_through_a_queue_give_each_run_its_own_record():
+    # two lanes take seven runs of different lengths one after another (a lane that finishes takes
+    # the next run at once); every run's record equals that of the same run alone in the same two
+    # lanes (the lane count is the compiled vector width: a different width rounds differently)
+    cfg = RunConfig(n_measure=2, max_rounds=2)
+    cases = [Case.of({}), Case.of({"coupler_wire_diameter": 1.4}), Case.of({"stack_length": 1.3})] * 3
+    designs = case_designs(cases[:7])
+    loads = np.array([100.0, 300.0, 500.0, 700.0, 200.0, 400.0, 600.0])
+    freqs = np.array([300.0, 150.0, 210.0, 135.0, 250.0, 180.0, 300.0])
+    queued = engine.run_points(designs, np.ones(7), loads, freqs, cfg, batch=2)
+    assert len(set(queued["n_steps"])) > 3  # runs of different lengths, so lanes were refilled
+    for i in range(7):
+        one = engine.run_points(engine.take(designs, [i]), [1.0], loads[i:i + 1], freqs[i:i + 1], cfg, batch=2)
+        for key in ("speed_m_per_s", "steadiness", "status", "n_steps", "rounds"):
+            assert one[key][0] == queued[key][i], (i, key)
+
+
+def test_a_queue_runs_only_its_first_n_runs():
+    cfg = RunConfig(n_measure=2, max_rounds=1)
+    designs = case_designs([Case.of({})] * 4)
+    m, _, plans, _ = engine._prepare(designs, jnp.ones(4), jnp.full(4, 300.0), float("inf"), 0.0, (0.0, 0.0, 0.0),
+                                     start="steady", config=cfg.static_part())
+    rec = engine._loop(m, jnp.full(4, 500.0), jnp.full(4, 300.0), plans, np.int32(2), n_keep=2, lanes=2)
+    steps = np.asarray(rec.steps)
+    assert np.all(steps[:2] > 0) and np.all(steps[2:] == 0)
+    assert steps[0] == steps[1]
+
+
 # --- the climb over the coarse frequency grid ----------------------------------------------------
 
 def _climb(speeds, settled=None):

@@ -21,10 +21,14 @@ direction, load)). What they guarantee:
   is scaled by the relaxation still to come, (1 + rho) / (2 (1 - rho)) for a per-half-window
   contraction rho taken from the run's last accepted extrapolation (else from the design's time
   constant): a run whose speed would still move by more than ``steady_tol`` is ``not_steady``.
-* **Batches are cut by cost.** Runs are sorted by the steps they need and cut into kernel calls of
-  ``batch`` runs (the last padded), so a call lasts about as long as its longest run and one
-  compiled kernel (per ``batch`` and ``n_measure``) serves every call, spread over the local
-  devices.
+* **Lanes work through a queue.** Runs are sorted by the steps they need, longest first, and each
+  kernel call gives ``batch`` lanes a queue of ``QUEUE_LANES * batch`` runs: a lane whose run is
+  done writes its record and takes the next run at once, so the lanes stay busy until the queue is
+  empty (with calls of ``batch`` runs each call lasted as long as its longest run: 47 % of the lane
+  steps of the nine-figure study were useful; the queue made the runs of ``scripts/check_steady_start.py``'s
+  168 points 2.1x faster, bit for bit the same). One compiled kernel (per ``batch`` and
+  ``n_measure``) serves every call; with several local devices each call's runs are spread over
+  them instead, a lane per run.
 """
 
 from __future__ import annotations
@@ -43,10 +47,14 @@ from jaxworm.physics.model import derive
 
 from . import integrator, observables
 
-#: Runs per kernel call on a CPU. A call lasts as long as its longest lane, and steady starts differ
-#: in length (their rounds are adaptive), so small calls waste less: the nine-figure study took 88 s
-#: at 128, 60 s at 32 and 54 s at 16 on two quiet cores, with the same steps.
+#: Lanes per kernel call on a CPU (32 design-states of ~1 kB stay in the core's caches; measured
+#: before the queue: the nine-figure study took 88 s at 128, 60 s at 32 and 54 s at 16 on two quiet
+#: cores, with the same steps).
 DEFAULT_BATCH = 32
+#: Runs queued per kernel call, in lanes: the ``batch`` lanes of a call work through a queue of
+#: ``QUEUE_LANES * batch`` runs (one compiled kernel for every call; a shorter queue is padded with
+#: runs that are not run).
+QUEUE_LANES = 8
 #: Starts a run can take.
 STARTS = ("steady", "rest")
 
@@ -167,9 +175,9 @@ def _prepare(designs, push, freq, dt_cap, settle_min, settling, *, start, config
     return _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, config)
 
 
-@partial(jax.jit, static_argnames=("n_keep",))
-def _loop(models, load, freq, plans, *, n_keep):
-    return integrator.simulate_planned(models, load, freq, plans, n_keep=n_keep)
+@partial(jax.jit, static_argnames=("n_keep", "lanes"))
+def _loop(models, load, freq, plans, n_runs, *, n_keep, lanes):
+    return integrator.simulate_planned(models, load, freq, plans, n_keep=n_keep, lanes=lanes, n_runs=n_runs)
 
 
 @partial(jax.jit, static_argnames=("n_measure",))
@@ -192,7 +200,7 @@ def _post(models, crit, plans, settled, rec, freq, steady_tol, *, n_measure):
     return speed, remaining, code, mass, rec.steps, rec.rounds, 1.0 / (freq * plans.steps_per_period)
 
 
-def _kernel(designs, push, load, freq, dt_cap, steady_tol, settle_min, settling, *, start, config):
+def _kernel(designs, push, load, freq, n_runs, dt_cap, steady_tol, settle_min, settling, *, start, config, lanes):
     """A batch of runs: speed, convergence, status, mass and steps of each.
 
     Three compiled parts: the lumped parameters and plans, the time loop, the observables. The loop
@@ -201,7 +209,7 @@ def _kernel(designs, push, load, freq, dt_cap, steady_tol, settle_min, settling,
     """
     models, crit, plans, settled = _prepare(designs, push, freq, dt_cap, settle_min, settling, start=start,
                                             config=config)
-    rec = _loop(models, load, freq, plans, n_keep=config.n_measure)
+    rec = _loop(models, load, freq, plans, n_runs, n_keep=config.n_measure, lanes=lanes)
     return _post(models, crit, plans, settled, rec, freq, steady_tol, n_measure=config.n_measure)
 
 
@@ -252,18 +260,22 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     rule = _settling_tuple(settling)
     static = dict(start=config.start, config=config.static_part())
     sharding, n_dev = _sharding()
-    chunk = int(math.ceil(batch / n_dev) * n_dev)
+    if n_dev > 1:  # every run in a lane of its own, the lanes spread over the devices
+        lanes, queue = None, int(math.ceil(batch / n_dev) * n_dev)
+    else:  # ``batch`` lanes working through a queue of runs
+        lanes, queue = batch, QUEUE_LANES * batch
     keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps", "rounds", "dt_s")
     out = {k: np.empty(n) for k in keys}
     if n == 0:
         return _finish(out, load)
 
-    # cost of every run, then runs in order of cost: a kernel call lasts as long as its longest run
+    # cost of every run, then runs in order of cost, longest first: a lane that finishes takes the
+    # next, so the runs left for the end (when lanes fall idle) are the shortest
     cost, crit = np.empty(n), np.empty(n)
-    for start in range(0, n, chunk):
-        idx = np.minimum(np.arange(start, start + chunk), n - 1)
+    for start in range(0, n, queue):
+        idx = np.minimum(np.arange(start, start + queue), n - 1)
         c, k = _costs(take(designs, idx), push[idx], freq[idx], dt_cap, config.settle_s, rule, **static)
-        m = min(chunk, n - start)
+        m = min(queue, n - start)
         cost[start:start + m], crit[start:start + m] = np.asarray(c)[:m], np.asarray(k)[:m]
     if config.dt_s is not None and config.dt_s > crit.min():
         from .simulate import TimeStepTooLarge
@@ -273,12 +285,14 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
             f"mode; use --dt {integrator.SAFETY * crit.min():.2g} or smaller")
     order = np.argsort(-cost, kind="stable")
     done = 0
-    for start in range(0, n, chunk):
-        sel = order[start:start + chunk]
-        idx = np.concatenate([sel, np.full(chunk - sel.size, sel[-1])])  # pad with repeats: one shape
+    for start in range(0, n, queue):
+        sel = order[start:start + queue]
+        idx = np.concatenate([sel, np.full(queue - sel.size, sel[-1])])  # one shape; the padding is not run
         args = (take(designs, idx), push[idx], load[idx], freq[idx])
         args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
-        res = _kernel(*args, dt_cap, config.steady_tol, config.settle_s, rule, **static)
+        n_runs = queue if lanes is None else sel.size  # sharded lanes run their padding (repeats) too
+        res = _kernel(*args, np.int32(n_runs), dt_cap, config.steady_tol, config.settle_s, rule, lanes=lanes,
+                      **static)
         for key, val in zip(keys, res, strict=True):
             out[key][sel] = np.asarray(val)[:sel.size]
         done += sel.size

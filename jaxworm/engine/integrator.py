@@ -339,17 +339,28 @@ class _Lane(NamedTuple):
     capped: jax.Array
 
 
-def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_keep: int):
-    """Run a batch of planned runs (leading axis on every argument); see :class:`Plan`.
+def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_keep: int, lanes: int | None = None,
+                     n_runs=None):
+    """Run a queue of planned runs (leading axis on every argument); see :class:`Plan`.
 
-    One loop steps every lane until every lane's measuring window is full (or its ``max_periods``
-    is reached); a finished lane keeps stepping unrecorded, so its record is exactly that of its own
-    run, whatever it is batched with (no masking of the state is needed). The slow variable is the
-    mean coupler wind-up of the two motors, phi - theta; each extrapolation shifts both rotors by
+    ``lanes`` runs step side by side (default: every run of the queue at once). When a lane's
+    measuring window is full (or its ``max_periods`` is reached) its record is written out and, while
+    the queue holds runs, the lane takes the next one at once (a queue sorted longest first keeps
+    every lane busy to the end, where lanes of a fixed batch would wait for the batch's longest run).
+    Only the first ``n_runs`` runs of the queue are run (traced; default all), so one compiled kernel
+    serves queues of any length up to its size; the records of the rest are zero.
+
+    Every lane steps on its own (its own step counter, drive phase and load ramp), so a run's record
+    is exactly that of the run alone, whatever it is queued or batched with; a lane with nothing
+    left to run keeps stepping unrecorded (no masking of the state is needed). The slow variable is
+    the mean coupler wind-up of the two motors, phi - theta; each extrapolation shifts both rotors by
     the same angle (the rotor speeds follow within a millisecond, their own time constant
-    J / (dT/domega)). Returns a :class:`LaneRecord` per lane.
+    J / (dT/domega)). Returns a :class:`LaneRecord` per run of the queue.
     """
     keep = n_keep + 1
+    size = load_N.shape[0]
+    n_lanes = size if lanes is None else max(1, min(int(lanes), size))
+    n_runs = jnp.asarray(size if n_runs is None else n_runs, jnp.int32)
 
     def init(m, plan):
         s0 = mdl.initial_state(m)
@@ -359,20 +370,21 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
                      f0, f0, plan.block, z, jnp.asarray(jnp.nan, dtype), plan.block, z, jnp.zeros((), bool))
 
     def constants(m, f, plan):
-        # loop-invariant per-lane values, computed once: divisions are the step's slowest arithmetic
+        # loop-invariant per-run values, computed once a run: divisions are the step's slowest arithmetic
         dtype = jnp.result_type(float)
         n = plan.steps_per_period
         dt = 1.0 / (f * n)
         return (1.0 / n.astype(dtype), dt, stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f),
                 tuple(dt / mi for mi in mdl.inertias(m)))
 
-    def lane_step(c: _Lane, m, load, plan, const, j):
+    def lane_step(c: _Lane, m, load, plan, const):
         """One step of one lane: the physics, the sentinels and the slow-variable sum."""
         dtype = c.s.y_A.dtype
         inv_n, dt, stroke, h_over_m = const
         live = c.phase != _DONE
-        s = step(m, c.s, load_N=load * load_ramp(j.astype(dtype) * inv_n), drive=stack.drive_fraction(c.i * inv_n),
-                 stroke_m=stroke, dt=dt, dt_over_mass=h_over_m)
+        # the run's own step counter times the load ramp: a lane's steps are its run's, from its start
+        s = step(m, c.s, load_N=load * load_ramp(c.steps.astype(dtype) * inv_n),
+                 drive=stack.drive_fraction(c.i * inv_n), stroke_m=stroke, dt=dt, dt_over_mass=h_over_m)
         dd, dh = flank_deltas(m, s)
         gap = jnp.where(live, jnp.minimum(c.gap, jnp.minimum(dd, dh)), c.gap)
         vmax = jnp.where(live, jnp.maximum(c.vmax, jnp.abs(output_position_speed(m, s))), c.vmax)
@@ -430,25 +442,66 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         return c._replace(s=s, buf=buf, slot=slot, k=k, phase=phase, in_phase=in_phase, acc=acc, blk=blk, b0=b0,
                           b1=b1, block=block, rounds=rounds, ratio=ratio, ratio_block=ratio_block, capped=capped)
 
-    lanes = jax.vmap(init)(models, plans)
-    consts = jax.vmap(constants)(models, frequency_Hz, plans)
+    def record(c: _Lane, plan):
+        """A finished lane's record (the ring buffer oldest first)."""
+        order = jnp.mod(c.slot + jnp.arange(keep), keep)
+        period = PeriodRecord(c.buf[order], jnp.minimum(c.k, c.steps // plan.steps_per_period), c.gap, c.vmax)
+        return LaneRecord(period, c.steps, c.ratio, c.ratio_block, c.rounds, c.capped)
 
-    def cond(carry):
-        j, c = carry
-        return jnp.any(c.phase != _DONE)
+    def gather(tree, idx):
+        return jax.tree_util.tree_map(lambda x: x[idx], tree)
 
-    def body(carry):
-        # the bookkeeping of period ends runs only on the steps where some lane ends a period (one in
-        # hundreds to thousands): its extrapolation, divisions and phase logic cost no time otherwise
-        j, c = carry
-        c = jax.vmap(lane_step, in_axes=(0, 0, 0, 0, 0, None))(c, models, load_N, plans, consts, j)
-        ends = c.i == plans.steps_per_period - 1
-        c = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(period_end)(x, models, plans), lambda x: x, c)
-        return j + 1, c._replace(i=jnp.where(ends, 0, c.i + 1))
+    def where_lane(mask, new, old):
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b),
+                                      new, old)
 
-    _, c = jax.lax.while_loop(cond, body, (jnp.int32(0), lanes))
-    recorded = jnp.minimum(c.k, c.steps // plans.steps_per_period)
-    order = jnp.mod(c.slot[:, None] + jnp.arange(keep)[None, :], keep)  # oldest first
-    buf = jnp.take_along_axis(c.buf, order, axis=1)
-    return LaneRecord(PeriodRecord(buf, recorded, c.gap, c.vmax), c.steps, c.ratio, c.ratio_block, c.rounds,
-                      c.capped)
+    def load_runs(idx):
+        """Lanes set up for the runs ``idx`` of the queue: model, load, plan, constants, fresh state."""
+        m, plan = gather(models, idx), gather(plans, idx)
+        return m, load_N[idx], plan, jax.vmap(constants)(m, frequency_Hz[idx], plan), jax.vmap(init)(m, plan)
+
+    first = jnp.arange(n_lanes, dtype=jnp.int32)
+    lane_m, lane_load, lane_plan, consts, c = load_runs(first)
+    run = jnp.where(first < n_runs, first, size)  # the run each lane holds; ``size``: none
+    c = c._replace(phase=jnp.where(run < size, c.phase, _DONE))
+    dtype = c.s.y_A.dtype
+    zero_i, zero_f = jnp.zeros(size + 1, jnp.int32), jnp.zeros(size + 1, dtype)
+    out = LaneRecord(PeriodRecord(jnp.zeros((size + 1, keep), dtype), zero_i, zero_f, zero_f), zero_i, zero_f,
+                     zero_i, zero_i, jnp.zeros(size + 1, bool))  # row ``size``: where idle lanes write
+
+    def run_until_a_lane_finishes(c, lane_m, lane_load, lane_plan, consts, active):
+        """Step every lane until some active lane finishes its run (or none is left running)."""
+        def cond(c):
+            return jnp.any(c.phase != _DONE) & ~jnp.any(active & (c.phase == _DONE))
+
+        def body(c):
+            # the bookkeeping of period ends runs only on the steps where some lane ends a period (one in
+            # hundreds to thousands): its extrapolation, divisions and phase logic cost no time otherwise
+            c = jax.vmap(lane_step)(c, lane_m, lane_load, lane_plan, consts)
+            ends = c.i == lane_plan.steps_per_period - 1
+            c = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(period_end)(x, lane_m, lane_plan), lambda x: x, c)
+            return c._replace(i=jnp.where(ends, 0, c.i + 1))
+
+        return jax.lax.while_loop(cond, body, c)
+
+    def outer_cond(x):
+        return jnp.any(x[5] < size)
+
+    def outer_body(x):
+        # run to the next finish, write the finished lanes' records, give them the next runs of the queue
+        c, lane_m, lane_load, lane_plan, consts, run, nxt, out = x
+        c = run_until_a_lane_finishes(c, lane_m, lane_load, lane_plan, consts, run < size)
+        finished = (run < size) & (c.phase == _DONE)
+        rec = jax.vmap(record)(c, lane_plan)
+        out = jax.tree_util.tree_map(lambda o, r: o.at[jnp.where(finished, run, size)].set(r), out, rec)
+        new = nxt + jnp.cumsum(finished, dtype=jnp.int32) - 1  # in lane order
+        take_new = finished & (new < n_runs)
+        fresh = load_runs(jnp.where(take_new, new, 0))
+        lane_m, lane_load, lane_plan, consts, c = where_lane(take_new, fresh, (lane_m, lane_load, lane_plan, consts, c))
+        run = jnp.where(take_new, new, jnp.where(finished, size, run))
+        nxt = jnp.minimum(nxt + jnp.sum(finished, dtype=jnp.int32), n_runs)
+        return c, lane_m, lane_load, lane_plan, consts, run, nxt, out
+
+    nxt = jnp.minimum(jnp.int32(n_lanes), n_runs)
+    x = jax.lax.while_loop(outer_cond, outer_body, (c, lane_m, lane_load, lane_plan, consts, run, nxt, out))
+    return jax.tree_util.tree_map(lambda o: o[:size], x[-1])
