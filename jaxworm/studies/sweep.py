@@ -26,6 +26,9 @@ How the work is laid out:
 
 Infeasible designs (:func:`jaxworm.physics.factors.feasible`) are not simulated: their rows carry the status
 ``infeasible`` and NaN results.
+
+:func:`run_designs` runs explicit points (designs[i], loads_N[i]) -- any designs, not factor cases
+on one base -- through the same layout, chunks, workers and store (a :class:`DesignPlan`).
 """
 
 from __future__ import annotations
@@ -208,8 +211,52 @@ CSV_COLUMNS = ("factor", "factor_value", "direction", "load_N", "best_frequency_
                "mass_kg", "power_density_W_per_kg", "status")
 
 
+class _RunSettings:
+    """What every plan of peak searches has: a direction, a coarse grid, a refinement, run settings
+    and how its work is cut (``chunk_points``, ``batch``); shared by :class:`SweepPlan` and
+    :class:`DesignPlan`."""
+
+    @property
+    def push(self) -> float:
+        """The direction's weight (:func:`jaxworm.physics.model.direction_weight`)."""
+        return float(direction_weight(self.direction))
+
+    @property
+    def runs_per_point(self) -> int:
+        return len(self.grid_Hz) + self.refine_points
+
+    def on_platform(self, platform: str):
+        """The plan for workers on ``platform``: on a GPU, kernel calls of the GPU's batch
+        (:data:`jaxworm.parallel.workers.KERNEL_BATCH`) and chunks of at least one call."""
+        if platform != "gpu":
+            return self
+        from jaxworm.parallel.workers import KERNEL_BATCH
+
+        batch = max(self.batch, KERNEL_BATCH["gpu"])
+        chunk = max(self.chunk_points, -(-batch // max(len(self.grid_Hz), self.refine_points)))
+        return dataclasses.replace(self, batch=batch, chunk_points=chunk)
+
+    def _check_settings(self) -> None:
+        """Check the direction, grid and refinement, and normalise them (the grid sorted)."""
+        direction_weight(self.direction)  # raises for an unknown direction
+        grid = np.sort(np.asarray(self.grid_Hz, float))
+        if grid.size < 2 or np.any(grid <= 0) or np.any(~np.isfinite(grid)):
+            raise ValueError("the frequency grid needs at least two frequencies > 0 Hz")
+        if self.refine_points < 0:
+            raise ValueError("refine_points must be >= 0")
+        object.__setattr__(self, "grid_Hz", tuple(map(float, grid)))
+        object.__setattr__(self, "refine_points", int(self.refine_points))
+
+
+def _checked_loads(loads_N, *, allow_empty: bool = False) -> np.ndarray:
+    loads = np.atleast_1d(np.asarray(loads_N, float))
+    if (loads.size == 0 and not allow_empty) or np.any(~np.isfinite(loads)) or np.any(loads < 0):
+        raise ValueError("loads must be finite numbers >= 0 N")
+    return loads
+
+
 @dataclasses.dataclass(frozen=True)
-class SweepPlan:
+class SweepPlan(_RunSettings):
     """What a sweep computes and how its work is cut, checked and normalised when made.
 
     ``cases`` crossed with ``loads_N`` (cases outer) in ``direction``; each point's peak over the
@@ -231,43 +278,15 @@ class SweepPlan:
     settling: Settling | None = DEFAULT_SETTLING
 
     def __post_init__(self):
-        loads = np.atleast_1d(np.asarray(self.loads_N, float))
-        if loads.size == 0 or np.any(~np.isfinite(loads)) or np.any(loads < 0):
-            raise ValueError("loads must be finite numbers >= 0 N")
-        direction_weight(self.direction)  # raises for an unknown direction
-        grid = np.sort(np.asarray(self.grid_Hz, float))
-        if grid.size < 2 or np.any(grid <= 0) or np.any(~np.isfinite(grid)):
-            raise ValueError("the frequency grid needs at least two frequencies > 0 Hz")
-        if self.refine_points < 0:
-            raise ValueError("refine_points must be >= 0")
+        loads = _checked_loads(self.loads_N)
+        self._check_settings()
         cases = tuple(self.cases)
         for case in cases:
             problems = fct.input_problems(dict(case.factors), case.material)
             if problems:
                 raise ValueError(f"{case.label}={case.value}: " + "; ".join(problems))
-        for name, value in (("cases", cases), ("loads_N", tuple(map(float, loads))),
-                            ("grid_Hz", tuple(map(float, grid))), ("refine_points", int(self.refine_points))):
-            object.__setattr__(self, name, value)
-
-    @property
-    def push(self) -> float:
-        """The direction's weight (:func:`jaxworm.physics.model.direction_weight`)."""
-        return float(direction_weight(self.direction))
-
-    @property
-    def runs_per_point(self) -> int:
-        return len(self.grid_Hz) + self.refine_points
-
-    def on_platform(self, platform: str) -> SweepPlan:
-        """The plan for workers on ``platform``: on a GPU, kernel calls of the GPU's batch
-        (:data:`jaxworm.parallel.workers.KERNEL_BATCH`) and chunks of at least one call."""
-        if platform != "gpu":
-            return self
-        from jaxworm.parallel.workers import KERNEL_BATCH
-
-        batch = max(self.batch, KERNEL_BATCH["gpu"])
-        chunk = max(self.chunk_points, -(-batch // max(len(self.grid_Hz), self.refine_points)))
-        return dataclasses.replace(self, batch=batch, chunk_points=chunk)
+        object.__setattr__(self, "cases", cases)
+        object.__setattr__(self, "loads_N", tuple(map(float, loads)))
 
     def estimate(self, what: str = "sweep"):
         """What the plan will cost (:func:`jaxworm.studies.budget.sweep_estimate`), before it runs."""
@@ -309,6 +328,90 @@ def run_plan(plan: SweepPlan, *, workers: int = 1, store: str | Path | None = No
     total)`` is called with the chunks finished. ``stop_after`` stops (raising ``KeyboardInterrupt``)
     once that many chunks have been computed in this call, as an interruption would.
     """
+    plan, layout, results, stats, used = _execute(plan, _Layout.of, workers=workers, store=store,
+                                                  keep_store=keep_store, progress=progress, stop_after=stop_after,
+                                                  executor=executor)
+    return layout.result(plan, results, stats, workers=used)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DesignPlan(_RunSettings):
+    """The peak over frequency of explicit points (designs[i], loads_N[i]), laid out as a sweep's.
+
+    ``designs`` is a batch of :class:`~jaxworm.physics.design.Design` (leaves of shape (n,), or a
+    sequence of single designs) and ``loads_N`` one load per point; every other field means what it
+    means in :class:`SweepPlan`. Identical designs, and identical (design, load) points, are run once.
+    """
+
+    designs: Design
+    loads_N: np.ndarray
+    direction: str = "push"
+    grid_Hz: tuple[float, ...] = DEFAULT_GRID_HZ
+    refine_points: int = DEFAULT_REFINE_POINTS
+    config: RunConfig = SWEEP_CONFIG
+    chunk_points: int = 64
+    batch: int = DEFAULT_BATCH
+    settling: Settling | None = DEFAULT_SETTLING
+
+    def __post_init__(self):
+        loads = _checked_loads(self.loads_N, allow_empty=True)
+        self._check_settings()
+        designs = self.designs
+        if not isinstance(designs, Design):
+            designs = list(designs)
+            if designs:
+                designs = jax.tree_util.tree_map(lambda *xs: np.asarray(xs, float), *designs)
+            else:
+                designs = Design(**{f.name: np.empty(0) for f in dataclasses.fields(Design)})
+        leaves = _design_leaves(designs)
+        if any(v.ndim > 1 for v in leaves.values()):
+            raise ValueError("designs must be single designs or a batch of shape (n,)")
+        try:
+            leaves = {k: np.array(np.broadcast_to(v, loads.shape), float) for k, v in leaves.items()}
+        except ValueError:
+            raise ValueError(f"{len(loads)} loads for designs of another length") from None
+        object.__setattr__(self, "designs", Design(**leaves))
+        object.__setattr__(self, "loads_N", loads)
+
+
+def run_designs(designs, loads_N, direction: str = "push", *, grid=DEFAULT_GRID_HZ,
+                refine_points: int = DEFAULT_REFINE_POINTS, config: RunConfig = SWEEP_CONFIG,
+                chunk_points: int = 64, batch: int = DEFAULT_BATCH, settling: Settling | None = DEFAULT_SETTLING,
+                workers: int = 1, store: str | Path | None = None, keep_store: bool = False,
+                progress: Callable[[int, int], None] | None = None, stop_after: int | None = None,
+                executor=None) -> dict:
+    """Peak speed over frequency of every point (designs[i], loads_N[i]) in ``direction``.
+
+    The points of a :class:`DesignPlan` run as a sweep's (:func:`run_plan`: ordered by cost, in chunks
+    of ``chunk_points`` points and kernel calls of ``batch`` runs, on ``executor`` / ``workers``,
+    finished chunks kept in ``store`` for a rerun to resume, ``progress(done, total)`` in chunks,
+    ``stop_after`` chunks). Each run is its own, so the numbers equal those of
+    :func:`jaxworm.engine.batch.peak_over_frequency` on the same points with the same kernel batch, to
+    the last bit, however the points are cut into chunks and wherever they run (XLA compiles a kernel
+    call for its shape: another batch size, such as a GPU worker's, may round differently in the last
+    bits). Returns numpy arrays of shape (n,): ``best_frequency_Hz``, ``speed_m_per_s``,
+    ``steadiness``, ``status``, ``mass_kg`` (the engine's), ``power_W``, ``power_density_W_per_kg``,
+    ``load_N`` and ``steps`` (simulated for the point); and ``info``, a dict of what the run did (as
+    a sweep's: ``simulated_steps``, ``chunks_computed``, ``chunks_resumed``, ``workers``, ``wall_s``, ...).
+    Infeasible designs (:func:`jaxworm.physics.factors.feasible`) are not simulated: status
+    ``infeasible``, NaN results, no steps.
+    """
+    plan = DesignPlan(designs, loads_N, direction, grid, refine_points, config, chunk_points, batch, settling)
+    plan, layout, results, stats, used = _execute(plan, _Layout.of_designs, workers=workers, store=store,
+                                                  keep_store=keep_store, progress=progress, stop_after=stop_after,
+                                                  executor=executor)
+    cols = layout.point_columns(results)
+    out = {k: v[layout.input_point] for k, v in cols.items()}
+    out["load_N"] = plan.loads_N
+    out["power_W"] = plan.loads_N * out["speed_m_per_s"]
+    out["power_density_W_per_kg"] = out["power_W"] / out["mass_kg"]
+    out["info"] = layout.info(plan, results, stats, workers=used)
+    return out
+
+
+def _execute(plan, layout_of, *, workers, store, keep_store, progress, stop_after, executor):
+    """Lay out ``plan`` (``layout_of(plan)``) and compute its chunks: (plan as run, layout, the chunks'
+    results, stats, workers used)."""
     from jaxworm.parallel.executors import make_executor
 
     t_start = time.perf_counter()
@@ -316,14 +419,14 @@ def run_plan(plan: SweepPlan, *, workers: int = 1, store: str | Path | None = No
     pool, owned = make_executor(executor, workers, warm=(plan.config.n_measure, plan.batch, plan.push))
     try:
         plan = plan.on_platform(pool.platform)
-        layout = _Layout.of(plan)
+        layout = layout_of(plan)
         chunk_plan = layout.chunk_plan(plan)
         chunk_store = ChunkStore(store, chunk_plan.fingerprint, layout.n_chunks) if store is not None else None
         results, stats = _compute(pool, chunk_plan, layout, chunk_store, progress, stop_after)
         if chunk_store is not None and not keep_store:
             chunk_store.remove()
         stats["wall_s"] = time.perf_counter() - t_start
-        return layout.result(plan, results, stats, workers=pool.size if stats["todo"] else 1)
+        return plan, layout, results, stats, pool.size if stats["todo"] else 1
     finally:
         if owned:
             pool.close()
@@ -333,15 +436,16 @@ def run_plan(plan: SweepPlan, *, workers: int = 1, store: str | Path | None = No
 class _Layout:
     """How a plan's points are laid out: unique designs, the feasible points in run order, the chunks."""
 
-    case_to_design: np.ndarray  # case -> unique design
     designs: Design  # the unique designs (numpy leaves)
     feasible: np.ndarray  # per unique design
     critical_dt_s: np.ndarray  # per unique design (NaN where infeasible)
-    point_design: np.ndarray  # per (design, load) point, designs outer
+    point_design: np.ndarray  # per unique (design, load) point
     point_load_N: np.ndarray
     run_idx: np.ndarray  # the feasible points, longest runs first
     chunk_points: int
     batch: int
+    case_to_design: np.ndarray | None = None  # a sweep's case -> unique design
+    input_point: np.ndarray | None = None  # a design plan's point -> unique point
 
     @property
     def n_chunks(self) -> int:
@@ -349,17 +453,42 @@ class _Layout:
 
     @staticmethod
     def of(plan: SweepPlan) -> _Layout:
-        # unique designs, then (design, load) points
+        """The layout of a sweep: its unique designs crossed with its loads (designs outer)."""
         unique: dict[tuple, int] = {}
         case_to_design = [unique.setdefault(case.key(), len(unique)) for case in plan.cases]
         uniq_cases: list = [None] * len(unique)
         for case, di in zip(plan.cases, case_to_design, strict=True):
             uniq_cases[di] = uniq_cases[di] or case
         designs = case_designs(uniq_cases, plan.base)
-        ok = np.asarray(fct.feasible(jax.tree_util.tree_map(jnp.asarray, designs)), bool)
         loads = np.asarray(plan.loads_N)
         nd, nl = len(uniq_cases), loads.size
-        point_design, point_load = np.repeat(np.arange(nd), nl), np.tile(loads, nd)
+        return _Layout.from_points(plan, designs, np.repeat(np.arange(nd), nl), np.tile(loads, nd),
+                                   case_to_design=np.asarray(case_to_design))
+
+    @staticmethod
+    def of_designs(plan: DesignPlan) -> _Layout:
+        """The layout of explicit points: identical designs, and identical (design, load) points, once."""
+        rows = np.stack([getattr(plan.designs, f.name) for f in dataclasses.fields(Design)], axis=1)
+        by_design: dict[bytes, int] = {}
+        first: list[int] = []  # each unique design's first point
+        by_point: dict[tuple, int] = {}
+        input_point = np.empty(plan.loads_N.size, int)
+        for i, (row, load) in enumerate(zip(rows, plan.loads_N, strict=True)):
+            d = by_design.setdefault(row.tobytes(), len(by_design))
+            if d == len(first):
+                first.append(i)
+            input_point[i] = by_point.setdefault((d, float(load)), len(by_point))
+        point_design = np.array([d for d, _ in by_point], int)
+        point_load = np.array([f for _, f in by_point], float)
+        designs = engine.take(plan.designs, np.array(first, int))
+        return _Layout.from_points(plan, designs, point_design, point_load, input_point=input_point)
+
+    @staticmethod
+    def from_points(plan, designs: Design, point_design: np.ndarray, point_load_N: np.ndarray, **links) -> _Layout:
+        """Points (designs[point_design[i]], point_load_N[i]) ordered by cost and cut into chunks, by the
+        run settings of ``plan``; infeasible designs are left out of the runs."""
+        ok = np.atleast_1d(np.asarray(fct.feasible(jax.tree_util.tree_map(jnp.asarray, designs)), bool))
+        nd, n = ok.size, point_design.size
 
         # points in order of the steps their runs take, longest first: a kernel call lasts as long as its
         # longest run, so similar designs share chunks, and the longest chunks start first
@@ -372,17 +501,16 @@ class _Layout:
             settle = np.asarray(engine.settle_time(jnp.asarray(tau), plan.config.settle_s, plan.settling)[0])
             grid = plan.grid_Hz
             cost[feas] = (settle + (plan.config.n_measure + 1.0) / grid[len(grid) // 2]) / c
-        key = -np.round(cost[point_design] / max(cost.max(), 1e-300), 3)
-        run_idx = np.array([i for i in np.lexsort((np.arange(nd * nl), key)) if ok[point_design[i]]], int)
+        key = -np.round(cost[point_design] / max(cost.max(initial=0.0), 1e-300), 3)
+        run_idx = np.array([i for i in np.lexsort((np.arange(n), key)) if ok[point_design[i]]], int)
 
         # a small sweep gets small chunks and kernel calls (it pays for its own compilation anyway)
         chunk_points = max(1, min(int(plan.chunk_points), run_idx.size))
         runs = chunk_points * max(len(plan.grid_Hz), plan.refine_points)
         batch = plan.batch if runs >= plan.batch else 1 << max(runs - 1, 0).bit_length()
-        return _Layout(np.asarray(case_to_design), designs, ok, crit, point_design, point_load, run_idx,
-                       chunk_points, batch)
+        return _Layout(designs, ok, crit, point_design, point_load_N, run_idx, chunk_points, batch, **links)
 
-    def chunk_plan(self, plan: SweepPlan) -> ChunkPlan:
+    def chunk_plan(self, plan) -> ChunkPlan:
         """What every worker needs to compute any chunk (points in run order, padded per chunk), stamped
         with a fingerprint of everything that makes its results."""
         grid = np.asarray(plan.grid_Hz)
@@ -399,22 +527,25 @@ class _Layout:
                          batch=self.batch, settling=plan.settling, chunk_points=self.chunk_points,
                          n_chunks=self.n_chunks, fingerprint=fp)
 
-    def result(self, plan: SweepPlan, results: dict, stats: dict, *, workers: int) -> SweepResult:
-        """The chunks' results back on the cases asked for (infeasible points: NaN, status infeasible)."""
+    def point_columns(self, results: dict) -> dict:
+        """The chunks' results on the unique points (infeasible points: NaN, status infeasible, no steps)."""
         n_pts = self.point_design.size
         out = {
             "best_frequency_Hz": np.full(n_pts, np.nan), "speed_m_per_s": np.full(n_pts, np.nan),
             "steadiness": np.full(n_pts, np.nan), "status": np.full(n_pts, STATUS["infeasible"]),
+            "mass_kg": np.full(n_pts, np.nan), "steps": np.zeros(n_pts, np.int64),
         }
         for i in range(self.n_chunks):
             idx = self.run_idx[i * self.chunk_points:(i + 1) * self.chunk_points]
             for k in out:
                 out[k][idx] = results[i][k][:idx.size]
-        mass = np.where(self.feasible, np.asarray(_masses(self.designs)), np.nan)[self.point_design]
-        nl = len(plan.loads_N)
-        sel = (self.case_to_design[:, None] * nl + np.arange(nl)[None, :]).ravel()
+        out["status"] = out["status"].astype(int)
+        return out
+
+    def info(self, plan, results: dict, stats: dict, *, workers: int) -> dict:
+        """What the run did: chunks computed and resumed, points, designs, steps, time steps, times."""
         crit = self.critical_dt_s[self.feasible]
-        info = {
+        return {
             "n_chunks": self.n_chunks, "chunks_resumed": len(results) - stats["computed"],
             "chunks_computed": stats["computed"], "workers": workers, "points": int(self.run_idx.size),
             "chunk_workers": stats["chunk_workers"], "designs": int(self.feasible.size),
@@ -424,9 +555,16 @@ class _Layout:
             "max_dt_s": float(integrator.SAFETY * np.max(crit)) if crit.size else float("nan"),
             "compute_s": stats["compute_s"], "wall_s": stats["wall_s"], "chunk_seconds": stats["chunk_seconds"],
         }
+
+    def result(self, plan: SweepPlan, results: dict, stats: dict, *, workers: int) -> SweepResult:
+        """The chunks' results back on the cases asked for (infeasible points: NaN, status infeasible)."""
+        out = self.point_columns(results)
+        mass = np.where(self.feasible, np.asarray(_masses(self.designs)), np.nan)[self.point_design]
+        nl = len(plan.loads_N)
+        sel = (self.case_to_design[:, None] * nl + np.arange(nl)[None, :]).ravel()
         return SweepResult(list(plan.cases), np.asarray(plan.loads_N), plan.direction, out["best_frequency_Hz"][sel],
-                           out["speed_m_per_s"][sel], mass[sel], out["status"][sel].astype(int),
-                           out["steadiness"][sel], info)
+                           out["speed_m_per_s"][sel], mass[sel], out["status"][sel],
+                           out["steadiness"][sel], self.info(plan, results, stats, workers=workers))
 
 
 def _compute(pool, chunk_plan: ChunkPlan, layout: _Layout, chunk_store, progress, stop_after) -> tuple[dict, dict]:
