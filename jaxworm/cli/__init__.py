@@ -24,8 +24,10 @@ def _configure_xla() -> None:
     process sharing XLA's thread pool.
     """
     from jaxworm.engine import xla_flags
+    from jaxworm.io import compile_cache
 
     xla_flags.configure()
+    compile_cache.enable()  # later runs load the compiled kernels (~5 s a process) from disk
 
 
 class _Parser(argparse.ArgumentParser):

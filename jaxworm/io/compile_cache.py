@@ -1,0 +1,64 @@
+"""A persistent cache of compiled kernels: a command's later runs load its kernels instead of compiling.
+
+Compiling the time loop takes ~5 s a process (each worker compiles its own), which is a large part of
+a short command's wall time. The command line keeps XLA's compiled programs on disk (jax's
+persistent compilation cache), in ``$JAXWORM_CACHE_DIR`` or else ``$XDG_CACHE_HOME/jaxworm/xla``
+(``~/.cache/jaxworm/xla``); ``JAXWORM_CACHE_DIR=off`` turns it off. The cache is keyed by jax on
+the program, the XLA options, the jax version and the device, so a stale entry is never used;
+results do not depend on it (a loaded program is the program that would have been compiled).
+Worker processes inherit the setting through the environment.
+
+A cache folder is trusted code: jax warns that anyone who may write into it can make the process
+run what they like, so it lives in the user's own cache folder.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+#: Environment variable naming the cache folder (``off``, ``0`` or ``none``: no cache).
+ENV_DIR = "JAXWORM_CACHE_DIR"
+_OFF = {"off", "0", "none", "false", "no"}
+#: Programs that compile faster than this (s) are not stored: loading them would not be quicker.
+MIN_COMPILE_S = 0.5
+
+
+def cache_dir() -> Path | None:
+    """The folder the cache uses now (None: off)."""
+    value = os.environ.get(ENV_DIR)
+    if value is not None:
+        return None if value.strip().lower() in _OFF or not value.strip() else Path(value).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "jaxworm" / "xla"
+
+
+def enable() -> Path | None:
+    """Turn the cache on for this process and the workers it starts; the folder, or None if off.
+
+    An unusable folder (not creatable, not writable) leaves the cache off: it only saves time.
+    """
+    folder = cache_dir()
+    if folder is None:
+        return None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if not os.access(folder, os.W_OK):
+            return None
+    except OSError:
+        return None
+    settings = {"JAX_COMPILATION_CACHE_DIR": str(folder),
+                "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": str(MIN_COMPILE_S),
+                "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0"}
+    for key, value in settings.items():
+        os.environ.setdefault(key, value)
+    if "jax" in sys.modules:  # jax read its environment when it was imported
+        import jax
+
+        jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+        jax.config.update("jax_persistent_cache_min_compile_time_secs",
+                          float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes",
+                          int(os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"]))
+    return Path(os.environ["JAX_COMPILATION_CACHE_DIR"])

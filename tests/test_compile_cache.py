@@ -1,0 +1,50 @@
+"""The on-disk cache of compiled kernels: where it lives, that it fills, and that it can be turned off."""
+
+import os
+import subprocess
+import sys
+
+from jaxworm.io import compile_cache
+
+SNIPPET = ("from jaxworm.io import compile_cache; print(compile_cache.enable()); import jax, jax.numpy as jnp; "
+           "print(float(jax.jit(lambda x: (x * 2.0 + 1.0).sum())(jnp.arange(5.0))))")
+
+
+def _run(env):
+    full = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    full.update(env)
+    out = subprocess.run([sys.executable, "-c", SNIPPET], env=full, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.split()
+
+
+def test_a_process_stores_its_compiled_programs_and_a_second_gives_the_same_result(tmp_path):
+    env = {compile_cache.ENV_DIR: str(tmp_path / "xla"), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    first = _run(env)
+    assert first[0] == str(tmp_path / "xla")
+    entries = list((tmp_path / "xla").iterdir())
+    assert entries  # the program was written
+    second = _run(env)
+    assert second == first
+    assert sorted(p.name for p in (tmp_path / "xla").iterdir()) == sorted(p.name for p in entries)  # loaded, not added
+
+
+def test_the_cache_can_be_turned_off(tmp_path, monkeypatch):
+    for off in ("off", "0", "none", ""):
+        monkeypatch.setenv(compile_cache.ENV_DIR, off)
+        assert compile_cache.cache_dir() is None
+    assert _run({compile_cache.ENV_DIR: "off", "HOME": str(tmp_path)})[0] == "None"
+    assert not (tmp_path / ".cache").exists()
+
+
+def test_the_default_folder_is_the_users_cache(monkeypatch, tmp_path):
+    monkeypatch.delenv(compile_cache.ENV_DIR, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert compile_cache.cache_dir() == tmp_path / "jaxworm" / "xla"
+
+
+def test_an_unwritable_folder_leaves_the_cache_off(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv(compile_cache.ENV_DIR, str(blocker / "xla"))
+    assert compile_cache.enable() is None
