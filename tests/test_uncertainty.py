@@ -112,18 +112,31 @@ def test_a_finding_for_every_section_5_row_of_the_results():
     assert set(figures) <= {f.figure for f in unc.FINDINGS}
 
 
-def test_uncertainty_command_writes_its_files(tmp_path):
+def test_uncertainty_command_writes_its_files_and_resumes(tmp_path, capsys):
     from jaxworm.cli import main
+    from jaxworm.engine.simulate import RunConfig
 
     out = tmp_path / "unc"
     assert main(["uncertainty", "--samples", "3", "--out", str(out)]) == 2
+    # a run stopped after its first chunk, with the settings of the command below, leaves that chunk
+    with pytest.raises(KeyboardInterrupt):
+        unc.study(2, config=RunConfig(settle_s=0.01, n_measure=2), grid_Hz=(100.0, 200.0), refine_points=0,
+                  store=out / ".chunks", stop_after=1)
+    assert len(list((out / ".chunks").glob("chunk_*.npz"))) == 1
+    capsys.readouterr()
     rc = main(["uncertainty", "--samples", "2", "--out", str(out), "--settle", "0.01", "--measure-periods", "2",
-               "--frequencies", "100,200", "--refine", "0"])
+               "--frequencies", "100,200", "--refine", "0", "--workers", "1"])
     assert rc == 0
+    printed = capsys.readouterr().out
+    assert "1 of 2 chunks resumed" in printed and "simulated steps" in printed and "wall time" in printed
+    assert not (out / ".chunks").exists()  # discarded once every file is written
+    assert (out / "manifest.json").is_file() and not (out / "INCOMPLETE").exists()
     with open(out / "bands.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert tuple(rows[0]) == unc.BAND_COLUMNS
     assert [float(r["load_N"]) for r in rows] == list(unc.BAND_LOADS_N)
+    with open(out / "bands_all.csv") as fh:
+        assert tuple(next(csv.DictReader(fh))) == unc.BAND_COLUMNS
     with open(out / "findings.csv") as fh:
         found = list(csv.DictReader(fh))
     assert tuple(found[0]) == unc.FINDING_COLUMNS
@@ -131,6 +144,15 @@ def test_uncertainty_command_writes_its_files(tmp_path):
     for r in found:
         x = float(r["fraction_holding"])
         assert math.isnan(x) or 0.0 <= x <= 1.0
+    with open(out / "runs.csv") as fh:
+        runs = list(csv.DictReader(fh))
+    assert tuple(runs[0]) == ("model", "factor", "value", "load_N", "speed_mm_s", "power_density_W_per_kg", "status")
+    n_cases = len(unc.sweep_cases())
+    assert len(runs) == 2 * (len(unc.BAND_LOADS_N) + (n_cases - 1) * len(unc.STUDY_LOADS_N))
+    assert {int(r["status"]) for r in runs} <= set(range(-1, 6))
+    with open(out / "samples.csv") as fh:
+        samples = list(csv.DictReader(fh))
+    assert len(samples) == 2 and tuple(samples[0])[0] == "model"
     assert (out / "bands.png").stat().st_size > 0
 
 

@@ -5,6 +5,7 @@ The study is :mod:`jaxworm.studies.uncertainty`; this module parses, calls it an
 
 from __future__ import annotations
 
+import sys
 import time
 
 from ._common import (
@@ -28,7 +29,8 @@ def register(sub) -> None:
         "and write DIR/bands.csv (5/50/95 %% speed and power density per load over the draws that reproduce "
         "the measured speed at 500 N; DIR/bands_all.csv over all draws), DIR/bands.png, "
         "DIR/findings.csv (for each section-5 finding of the paper, the fraction of drawn models where it "
-        "holds), DIR/runs.csv (every run) and DIR/samples.csv (every drawn model).")
+        "holds), DIR/runs.csv (every run) and DIR/samples.csv (every drawn model). Finished chunks are kept in "
+        "DIR/.chunks/ until every file is written; run the same command again after an interruption to resume.")
     p.add_argument("--samples", type=positive_int, required=True, metavar="N",
                    help="number of drawn models, a power of two (e.g. 256)")
     p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder")
@@ -41,6 +43,12 @@ def register(sub) -> None:
                    help="simulated seconds of settling before speed is measured (default 0.4)")
     p.add_argument("--measure-periods", type=positive_int, default=4, metavar="K",
                    help="even number of drive periods over which speed is measured (default 4)")
+    p.add_argument("--workers", type=positive_int, default=None, metavar="K",
+                   help="worker processes, each pinned to one core (default: every core this process may use)")
+    p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
+    from jaxworm.parallel.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
@@ -51,33 +59,54 @@ def run(args) -> int:
     if args.measure_periods % 2:
         raise UsageError("--measure-periods must be even")
     from jaxworm.engine.simulate import RunConfig
-    from jaxworm.io.outputs import write_csv_rows, write_with
+    from jaxworm.io import outputs
+    from jaxworm.io import store as st
+    from jaxworm.parallel.executors import executor_from_args
+    from jaxworm.parallel.workers import available_cores
     from jaxworm.plots.uncertainty import MEASURED_POWER_DENSITY, speed_load_band
     from jaxworm.studies import uncertainty as unc
 
     config = RunConfig(settle_s=args.settle, n_measure=args.measure_periods)
     grid = unc.GRID_HZ if args.frequencies is None else tuple(args.frequencies)
+    executor = executor_from_args(args)
+    workers = args.workers if args.workers is not None else len(available_cores())
     t0 = time.perf_counter()
-    res = unc.study(n, seed=args.seed, config=config, grid_Hz=grid, refine_points=args.refine,
-                    progress=Progress(f"uncertainty (N = {n})"))
     out = args.out
-    write_csv_rows(out / "bands.csv", unc.BAND_COLUMNS, res.bands)
-    write_csv_rows(out / "bands_all.csv", unc.BAND_COLUMNS, res.bands_all)
-    write_csv_rows(out / "findings.csv", unc.FINDING_COLUMNS, res.findings)
-    write_csv_rows(out / "runs.csv", ("model", "factor", "value", "load_N", "speed_mm_s", "power_density_W_per_kg",
-                                      "status"), res.runs)
-    models = unc.draw(n, seed=args.seed)
-    fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
-    write_csv_rows(out / "samples.csv", ["model", *fields],
-                   [{"model": i, **{f: float(getattr(m, f)) for f in fields}} for i, m in enumerate(models)])
-    title = f"prototype: {len(res.consistent)} of {n} drawn models consistent with the measurement"
-    write_with(out / "bands.png", lambda tmp: speed_load_band(res.bands, tmp, title=title))
+    if outputs.OutputSet.interrupted(out):
+        print(f"note: an earlier run stopped while writing the files in {out} ({outputs.OutputSet.MARKER}); "
+              "writing them all again", file=sys.stderr)
+    store = out / ".chunks"
+    names = ["bands.csv", "bands_all.csv", "findings.csv", "runs.csv", "samples.csv", "bands.png"]
+    with st.locked(store):  # one run into this folder at a time, until its last file is written
+        if args.fresh:
+            st.ChunkStore.discard(store)
+        res = unc.study(n, seed=args.seed, config=config, grid_Hz=grid, refine_points=args.refine, workers=workers,
+                        store=store, keep_store=True, executor=executor, progress=Progress(f"uncertainty (N = {n})"))
+        models = unc.draw(n, seed=args.seed)
+        fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
+        title = f"prototype: {len(res.consistent)} of {n} drawn models consistent with the measurement"
+        with outputs.OutputSet(out, "jaxworm uncertainty", names):
+            outputs.write_csv_rows(out / "bands.csv", unc.BAND_COLUMNS, res.bands)
+            outputs.write_csv_rows(out / "bands_all.csv", unc.BAND_COLUMNS, res.bands_all)
+            outputs.write_csv_rows(out / "findings.csv", unc.FINDING_COLUMNS, res.findings)
+            outputs.write_csv_rows(out / "runs.csv", ("model", "factor", "value", "load_N", "speed_mm_s",
+                                                      "power_density_W_per_kg", "status"), res.runs)
+            outputs.write_csv_rows(out / "samples.csv", ["model", *fields],
+                                   [{"model": i, **{f: float(getattr(m, f)) for f in fields}}
+                                    for i, m in enumerate(models)])
+            outputs.write_with(out / "bands.png", lambda tmp: speed_load_band(res.bands, tmp, title=title))
+        st.ChunkStore.discard(store)  # every output is written: the chunks are no longer needed
+    wall = time.perf_counter() - t0
     load, measured = MEASURED_POWER_DENSITY
     inside = unc.band_contains(res.bands, load, measured) if load in [r["load_N"] for r in res.bands] else None
     inside_all = unc.band_contains(res.bands_all, load, measured) if inside is not None else None
     load_c, lo_c, hi_c = unc.CONDITION
-    print(f"{n} models, {len(res.runs)} runs in {time.perf_counter() - t0:.0f} s; wrote {out}/bands.csv, "
+    info = res.info
+    resumed = f", {info['chunks_resumed']} of {info['n_chunks']} chunks resumed" if info["chunks_resumed"] else ""
+    print(f"{n} models, {len(res.runs)} runs in {wall:.0f} s; wrote {out}/bands.csv, "
           f"bands_all.csv, findings.csv, runs.csv, samples.csv, bands.png")
+    print(f"wall time {wall:.1f} s, {info['simulated_steps']:.3g} simulated steps, {info['workers']} worker(s), "
+          f"{info['n_chunks']} chunks{resumed}")
     print(f"{len(res.consistent)} of {n} drawn models reproduce the measured speed at {load_c:g} N "
           f"({lo_c:g}..{hi_c:g} mm/s); bands and findings are over those (bands_all.csv: over all)")
     for row in res.bands:

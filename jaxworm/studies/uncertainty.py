@@ -10,24 +10,25 @@ prototype consistent with what the paper measured: its miscellaneous mass closes
 measured 0.82 kg (floored at zero), its stack keeps the paper's 3300 N blocked force, its motor
 is its own (the stator laws' reference is the drawn stator).
 
-:func:`study` then runs, for every drawn model, one batch of peak-over-frequency runs
-(:func:`jaxworm.engine.simulate.peak_over_frequency`): the speed-load curve (percentile bands over the
-models) and small one-factor sweeps at 300, 500 and 700 N from which every section-5 finding of the
-paper (:data:`FINDINGS`, the rows of ``results/README.md``) is checked as a small function of the
-power densities; the fraction of drawn models in which a finding holds says how robust it is to
-what the paper did not print. Bands and findings are taken over the drawn models that reproduce the
-prototype's measured speed at 500 N (:data:`CONDITION`; the draws are not refitted, so this rejection
-step is what ties them to the measurement), and the bands over all draws are kept beside. A finding
-is counted only over models where every run it needs was usable (status ``ok`` or ``not_steady``, as
-:func:`~jaxworm.engine.simulate.peak_over_frequency` accepts).
+:func:`study` then runs, for every drawn model, peak-over-frequency runs
+(:func:`jaxworm.studies.sweep.run_designs`: the sweeps' chunks, workers and resumable store): the
+speed-load curve (percentile bands over the models) and small one-factor sweeps at 300, 500 and
+700 N from which every section-5 finding of the paper (:data:`FINDINGS`, the rows of
+``results/README.md``) is checked as a small function of the power densities; the fraction of
+drawn models in which a finding holds says how robust it is to what the paper did not print.
+Bands and findings are taken over the drawn models that reproduce the prototype's measured speed
+at 500 N (:data:`CONDITION`; the draws are not refitted, so this rejection step is what ties them
+to the measurement), and the bands over all draws are kept beside. A finding is counted only over
+models where every run it needs was usable (status ``ok`` or ``not_steady``, as
+:func:`~jaxworm.engine.batch.peak_over_frequency` accepts).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-import jax
 import numpy as np
 
 from jaxworm.engine.observables import STATUS
@@ -266,21 +267,28 @@ class UncertaintyResult:
     n_models: int
     consistent: list[int]  # the models whose own prototype meets CONDITION
     bands_all: list[dict]  # the bands over every drawn model, consistent or not
-
-
-def _stack(designs: Sequence[Design]) -> Design:
-    return jax.tree_util.tree_map(lambda *xs: np.asarray(xs, float), *designs)
+    info: dict = dataclasses.field(default_factory=dict)  # what the runs took (jaxworm.studies.sweep.run_designs)
 
 
 def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine_points: int = 2,
           band_loads_N=BAND_LOADS_N, findings: Sequence[Finding] = FINDINGS, base: Design | None = None,
-          chunk_size: int = 512, progress=None) -> UncertaintyResult:
-    """Draw ``n_samples`` models, run their speed-load curves and finding sweeps in one batch, summarise.
+          workers: int = 1, store: str | Path | None = None, keep_store: bool = False, executor=None,
+          chunk_points: int = 64, progress=None, stop_after: int | None = None) -> UncertaintyResult:
+    """Draw ``n_samples`` models, run their speed-load curves and finding sweeps, summarise.
 
-    ``config`` is a :class:`~jaxworm.engine.simulate.RunConfig` (default: the sweeps' settling and window).
-    ``progress(done, total)`` is called as the runs finish.
+    ``config`` is a :class:`~jaxworm.engine.simulate.RunConfig` (default: the sweeps' settling and window);
+    every run settles for ``config.settle_s`` (no settling rule). The runs go through
+    :func:`jaxworm.studies.sweep.run_designs` in chunks of ``chunk_points`` points and the sweeps'
+    kernel calls: on ``executor`` / ``workers`` (:mod:`jaxworm.parallel.executors`), finished chunks
+    kept in ``store`` (a folder; removed at the end unless ``keep_store``) for a rerun to resume;
+    ``progress(done, total)`` is called as chunks finish and ``stop_after`` stops after that many
+    (``KeyboardInterrupt``). Neither the chunks nor the workers change a number; the kernel calls hold
+    :data:`~jaxworm.studies.sweep.DEFAULT_BATCH` runs on a CPU (a GPU worker's are larger, which may
+    change the last bits, as any other batch size may).
     """
-    from jaxworm.engine.simulate import RunConfig, peak_over_frequency
+    from jaxworm.engine.simulate import RunConfig
+
+    from .sweep import DEFAULT_BATCH, run_designs
 
     config = RunConfig(settle_s=0.4, n_measure=4) if config is None else config
     models = draw(n_samples, seed=seed, base=base)
@@ -292,36 +300,29 @@ def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine
         for factor, value in cases:
             d = _case_design(m, factor, value)
             loads = sorted(set(STUDY_LOADS_N) | (set(band_loads) if factor is None else set()))
-            if not bool(fct.feasible(d)):
-                points += [(i, factor, value, load, False) for load in loads]
-                continue
             for load in loads:
-                points.append((i, factor, value, load, True))
+                points.append((i, factor, value, load))
                 designs.append(d)
-    run_pts = [p for p in points if p[4]]
-    res = peak_over_frequency(_stack(designs), 1.0, np.array([p[3] for p in run_pts]), np.asarray(grid_Hz, float),
-                              config, refine_points=refine_points, chunk_size=chunk_size, progress=progress)
+    res = run_designs(designs, np.array([p[3] for p in points], float), "push", grid=np.asarray(grid_Hz, float),
+                      refine_points=refine_points, config=config, settling=None, chunk_points=chunk_points,
+                      batch=DEFAULT_BATCH, workers=workers, store=store, keep_store=keep_store, progress=progress,
+                      stop_after=stop_after, executor=executor)
+    infeasible = res["status"] == STATUS["infeasible"]  # not simulated
     usable = (res["status"] == STATUS["ok"]) | (res["status"] == STATUS["not_steady"])
     usable &= np.isfinite(res["speed_m_per_s"])
     runs = []
-    k = 0
-    for i, factor, value, load, feasible in points:
-        if feasible:
-            ok = bool(usable[k])
-            speed = float(res["speed_m_per_s"][k]) if ok else np.nan
-            pd = float(res["power_density_W_per_kg"][k]) if ok else np.nan
-            status = int(res["status"][k])
-            k += 1
-        else:
-            speed = pd = np.nan
-            status = -1
+    for k, (i, factor, value, load) in enumerate(points):
+        ok = bool(usable[k])
+        speed = float(res["speed_m_per_s"][k]) if ok else np.nan
+        pd = float(res["power_density_W_per_kg"][k]) if ok else np.nan
+        status = -1 if infeasible[k] else int(res["status"][k])
         runs.append({"model": i, "factor": "" if factor is None else factor, "value": value, "load_N": load,
                      "speed_mm_s": 1e3 * speed, "power_density_W_per_kg": pd, "status": status})
     keep = consistent_models(runs)
     kept = [r for r in runs if r["model"] in keep]
     return UncertaintyResult(bands=bands_from_runs(kept, band_loads), findings=findings_from_runs(kept, findings),
                              runs=runs, n_models=len(models), consistent=keep,
-                             bands_all=bands_from_runs(runs, band_loads))
+                             bands_all=bands_from_runs(runs, band_loads), info=res["info"])
 
 
 def consistent_models(runs: Sequence[dict]) -> list[int]:
