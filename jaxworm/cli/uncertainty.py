@@ -26,7 +26,7 @@ def register(sub) -> None:
     p = sub.add_parser(
         "uncertainty", help="draw the estimated parameters jointly: speed-load bands and findings' robustness",
         description="Draw every [est.] parameter of the prototype jointly (scrambled Sobol', N a power of two) "
-        "and write DIR/bands.csv (5/50/95 %% speed and power density per load over the draws that reproduce "
+        "and write DIR/bands.csv (5/50/95 % speed and power density per load over the draws that reproduce "
         "the measured speed at 500 N; DIR/bands_all.csv over all draws), DIR/bands.png, "
         "DIR/findings.csv (for each section-5 finding of the paper, the fraction of drawn models where it "
         "holds), DIR/runs.csv (every run) and DIR/samples.csv (every drawn model). Finished chunks are kept in "

@@ -7,7 +7,10 @@ direction, load)). What they guarantee:
 * **A point's value is its own.** Each run takes its own design's step (``SAFETY`` times its
   critical step, or the configured cap) and its own plan in whole periods of its own frequency
   (:class:`jaxworm.engine.integrator.Plan`); a lane of a batch stops recording at its own length. The
-  same point gives the same number alone or in any batch.
+  same point gives the same number, bit for bit, alone or in any batch of the same ``batch`` (lane
+  count). Another lane count is another compiled vector width, which rounds differently in the
+  last bits, and the nuts' stick-slip can amplify that: up to ~3e-4 relative in a run's speed
+  was seen between batches of 32 and 512.
 * **Runs start near their periodic steady state** (``start="steady"``, the default). The slow part
   of a start-up is the coupler wind-up phi - theta relaxing while the HUSM rotor lags on its
   torsion spring (the time constant (dT/domega) / k_c is 0.08 s for the prototype, seconds for
