@@ -10,12 +10,16 @@ SNIPPET = ("from jaxworm.io import compile_cache; print(compile_cache.enable());
            "print(float(jax.jit(lambda x: (x * 2.0 + 1.0).sum())(jnp.arange(5.0))))")
 
 
-def _run(env):
+def _process(env):
     full = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
     full.update(env)
     out = subprocess.run([sys.executable, "-c", SNIPPET], env=full, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    return out.stdout.split()
+    return out
+
+
+def _run(env):
+    return _process(env).stdout.split()
 
 
 def test_a_process_stores_its_compiled_programs_and_a_second_gives_the_same_result(tmp_path):
@@ -48,3 +52,15 @@ def test_an_unwritable_folder_leaves_the_cache_off(tmp_path, monkeypatch):
     blocker.write_text("not a folder")
     monkeypatch.setenv(compile_cache.ENV_DIR, str(blocker / "xla"))
     assert compile_cache.enable() is None
+
+
+def test_an_entry_torn_by_a_killed_writer_is_dropped_not_warned_about(tmp_path):
+    env = {compile_cache.ENV_DIR: str(tmp_path / "xla"), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    first = _run(env)
+    entry = sorted((tmp_path / "xla").glob("*-cache"))[0]
+    data = entry.read_bytes()
+    entry.write_bytes(data[: len(data) // 2])  # what a process killed in the middle of its write leaves
+    out = _process(env)
+    assert out.stdout.split() == first
+    assert "Error reading persistent compilation cache" not in out.stderr
+    assert entry.read_bytes() == data  # written again whole

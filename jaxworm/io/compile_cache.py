@@ -8,6 +8,10 @@ the program, the XLA options, the jax version and the device, so a stale entry i
 results do not depend on it (a loaded program is the program that would have been compiled).
 Worker processes inherit the setting through the environment.
 
+jax writes an entry in place, so a process killed while writing one leaves it torn, and jax would
+then warn about it on every later run: :func:`enable` first removes the entries that do not
+decompress (a few milliseconds for the cache's few megabytes).
+
 A cache folder is trusted code: jax warns that anyone who may write into it can make the process
 run what they like, so it lives in the user's own cache folder.
 """
@@ -48,6 +52,7 @@ def enable() -> Path | None:
             return None
     except OSError:
         return None
+    drop_torn_entries(folder)
     settings = {"JAX_COMPILATION_CACHE_DIR": str(folder),
                 "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": str(MIN_COMPILE_S),
                 "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0"}
@@ -62,3 +67,22 @@ def enable() -> Path | None:
         jax.config.update("jax_persistent_cache_min_entry_size_bytes",
                           int(os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"]))
     return Path(os.environ["JAX_COMPILATION_CACHE_DIR"])
+
+
+def drop_torn_entries(folder: Path) -> list[Path]:
+    """Remove the entries of ``folder`` that do not decompress (cut short by a killed writer)."""
+    try:
+        from jax._src.compilation_cache import decompress_executable
+    except ImportError:  # another jax: leave the folder to it
+        return []
+    dropped = []
+    for entry in sorted(folder.glob("*-cache")):
+        try:
+            decompress_executable(entry.read_bytes())
+        except Exception:
+            try:
+                entry.unlink()
+                dropped.append(entry)
+            except OSError:
+                pass
+    return dropped
