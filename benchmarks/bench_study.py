@@ -4,9 +4,11 @@
     python benchmarks/bench_study.py --json     # one JSON object on stdout
 
 Each variant is ``python -m jaxworm study --out TMP --fresh [--start rest]`` in a fresh interpreter (imports,
-compiles, all nine figures, CSVs and figures; no persistent compilation cache), timed end to end. The
-baseline is the start from rest (settled for five rotor-coupler time constants, 0.4..0.8 s); the
-default is the steady start (:mod:`jaxworm.engine.batch`). Both use the engine's one peak search.
+compiles, all nine figures, CSVs and figures), timed end to end. The baseline is the start from rest
+(settled for five rotor-coupler time constants, 0.4..0.8 s); the default is the steady start
+(:mod:`jaxworm.engine.batch`). Both use the engine's one peak search and compile every kernel (the
+command line's on-disk cache of compiled kernels off). A third row is the steady start again with
+that cache filled by a run before it, as a user's second study finds it.
 Kernel throughput (design-steps per second against a numba port) is ``benchmarks/bench_kernel.py``.
 
 The machine is described in the output with the load average before and after each variant: on a
@@ -34,11 +36,12 @@ ROOT = mc.ROOT
 VARIANTS = (("from rest (baseline)", ["--start", "rest"]), ("steady start (default)", []))
 
 
-def study(out: Path, extra: list[str]) -> dict:
-    """``jaxworm study`` end to end in a fresh interpreter: wall and CPU time, and what it printed."""
-    env = dict(os.environ)
-    for k in ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"):
-        env.pop(k, None)
+def study(out: Path, extra: list[str], cache: str = "off") -> dict:
+    """``jaxworm study`` end to end in a fresh interpreter: wall and CPU time, and what it printed.
+
+    ``cache`` is the folder of compiled kernels (``JAXWORM_CACHE_DIR``), ``"off"`` for none."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env["JAXWORM_CACHE_DIR"] = cache
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     load0 = mc.load_now()
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -63,18 +66,24 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     info = mc.describe()
     rows = []
-    for name, extra in VARIANTS:
-        with tempfile.TemporaryDirectory(prefix="jaxworm-study-") as tmp:
-            r = study(Path(tmp), extra)
-        r["variant"] = name
-        rows.append(r)
-        if not args.json:
-            print(f"{name}: {r['wall_s']:.1f} s wall, {r['simulated_steps']:.3g} simulated steps, {r['cpu_s']:.0f} "
-                  f"CPU-s (load {r['load_start']:.2f} -> {r['load_end']:.2f})", flush=True)
-    base, new = rows
+    with tempfile.TemporaryDirectory(prefix="jaxworm-kernels-") as kernels:
+        for name, extra, cache in (*((n, e, "off") for n, e in VARIANTS),
+                                   ("steady start, kernels from the disk cache", [], kernels)):
+            if cache != "off":  # fill the cache first: a user's first run
+                with tempfile.TemporaryDirectory(prefix="jaxworm-study-") as tmp:
+                    study(Path(tmp), extra, cache)
+            with tempfile.TemporaryDirectory(prefix="jaxworm-study-") as tmp:
+                r = study(Path(tmp), extra, cache)
+            r["variant"] = name
+            rows.append(r)
+            if not args.json:
+                print(f"{name}: {r['wall_s']:.1f} s wall, {r['simulated_steps']:.3g} simulated steps, "
+                      f"{r['cpu_s']:.0f} CPU-s (load {r['load_start']:.2f} -> {r['load_end']:.2f})", flush=True)
+    base, new, warm = rows
     summary = {"baseline_wall_s": base["wall_s"], "wall_s": new["wall_s"], "wall_ratio": base["wall_s"] / new["wall_s"],
                "baseline_steps": base["simulated_steps"], "steps": new["simulated_steps"],
-               "steps_ratio": base["simulated_steps"] / new["simulated_steps"], "machine": mc.machine_line(info)}
+               "steps_ratio": base["simulated_steps"] / new["simulated_steps"], "warm_cache_wall_s": warm["wall_s"],
+               "machine": mc.machine_line(info)}
     if args.json:
         print(json.dumps(summary))
     else:
@@ -85,7 +94,7 @@ def main(argv=None) -> int:
                  "| --- | --- | --- | --- | --- |"]
         lines += [f"| {r['variant']} | {r['wall_s']:.1f} | {r['simulated_steps']:.3g} | {r['cpu_s']:.0f} | "
                   f"{r['load_start']:.2f} -> {r['load_end']:.2f} |" for r in rows]
-        lines += ["", f"Ratios (from rest over steady start): wall {summary['wall_ratio']:.2f}, steps "
+        lines += ["", f"Ratios (from rest over steady start, both compiling): wall {summary['wall_ratio']:.2f}, steps "
                   f"{summary['steps_ratio']:.2f}. The study's own last line, steady start: `{new['line']}`", ""]
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text("\n".join(lines))
