@@ -51,6 +51,7 @@ def test_an_unwritable_folder_leaves_the_cache_off(tmp_path, monkeypatch):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     monkeypatch.setenv(compile_cache.ENV_DIR, str(blocker / "xla"))
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)  # the test session's own cache
     assert compile_cache.enable() is None
 
 
@@ -64,3 +65,15 @@ def test_an_entry_torn_by_a_killed_writer_is_dropped_not_warned_about(tmp_path):
     assert out.stdout.split() == first
     assert "Error reading persistent compilation cache" not in out.stderr
     assert entry.read_bytes() == data  # written again whole
+
+
+def test_jaxs_own_setting_is_kept_and_its_folder_checked(tmp_path):
+    own = tmp_path / "own"
+    env = {compile_cache.ENV_DIR: str(tmp_path / "ours"), "JAX_COMPILATION_CACHE_DIR": str(own),
+           "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    first = _run(env)
+    assert first[0] == str(own) and not (tmp_path / "ours").exists()
+    entry = sorted(own.glob("*-cache"))[0]
+    entry.write_bytes(entry.read_bytes()[:10])
+    out = _process(env)
+    assert out.stdout.split() == first and "Error reading persistent compilation cache" not in out.stderr

@@ -41,11 +41,14 @@ def cache_dir() -> Path | None:
 def enable() -> Path | None:
     """Turn the cache on for this process and the workers it starts; the folder, or None if off.
 
-    An unusable folder (not creatable, not writable) leaves the cache off: it only saves time.
+    An unusable folder (not creatable, not writable) leaves the cache off: it only saves time. A
+    ``JAX_COMPILATION_CACHE_DIR`` already set (jax's own setting) is kept and used.
     """
     folder = cache_dir()
     if folder is None:
         return None
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        folder = Path(os.environ["JAX_COMPILATION_CACHE_DIR"]).expanduser()
     try:
         folder.mkdir(parents=True, exist_ok=True)
         if not os.access(folder, os.W_OK):
