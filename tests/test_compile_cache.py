@@ -77,3 +77,21 @@ def test_jaxs_own_setting_is_kept_and_its_folder_checked(tmp_path):
     entry.write_bytes(entry.read_bytes()[:10])
     out = _process(env)
     assert out.stdout.split() == first and "Error reading persistent compilation cache" not in out.stderr
+
+
+def test_a_look_reads_only_the_entries_written_since_the_last_one(tmp_path):
+    folder = tmp_path / "xla"
+    folder.mkdir()
+    old, new = folder / "a-cache", folder / "b-cache"
+    old.write_bytes(b"not an executable")
+    os.utime(old, (1e9, 1e9))  # written before the last look (the marker below)
+    (folder / compile_cache.CHECKED_MARKER).touch()
+    os.utime(folder / compile_cache.CHECKED_MARKER, (1.5e9, 1.5e9))
+    new.write_bytes(b"torn")
+    written = new.stat().st_mtime
+    assert compile_cache.drop_torn_entries(folder) == [new]
+    assert old.exists()  # not read again
+    marker_time = (folder / compile_cache.CHECKED_MARKER).stat().st_mtime
+    assert written - 1.0 <= marker_time <= written + 60.0  # the marker now says when this look began
+    new.write_bytes(b"torn again")  # written after this look began
+    assert compile_cache.drop_torn_entries(folder) == [new]

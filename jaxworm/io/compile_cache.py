@@ -10,7 +10,8 @@ Worker processes inherit the setting through the environment.
 
 jax writes an entry in place, so a process killed while writing one leaves it torn, and jax would
 then warn about it on every later run: :func:`enable` first removes the entries that do not
-decompress (a few milliseconds for the cache's few megabytes).
+decompress, reading only those written since its last look (a marker file's time), so a start
+does not read the whole cache (the test suite's 50 MB took 0.7 s to read every time).
 
 A cache folder is trusted code: jax warns that anyone who may write into it can make the process
 run what they like, so it lives in the user's own cache folder.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 
 #: Environment variable naming the cache folder (``off``, ``0`` or ``none``: no cache).
@@ -72,20 +74,43 @@ def enable() -> Path | None:
     return Path(os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 
+#: Marker file whose modification time says when :func:`drop_torn_entries` last looked.
+CHECKED_MARKER = ".jaxworm-checked"
+
+
 def drop_torn_entries(folder: Path) -> list[Path]:
-    """Remove the entries of ``folder`` that do not decompress (cut short by a killed writer)."""
+    """Remove the entries of ``folder`` that do not decompress (cut short by a killed writer).
+
+    Only entries modified since the last look are read: an entry torn by a writer killed later
+    carries a later time than the marker, which is set to when this look began.
+    """
     try:
         from jax._src.compilation_cache import decompress_executable
     except ImportError:  # another jax: leave the folder to it
         return []
+    marker = folder / CHECKED_MARKER
+    try:
+        since = marker.stat().st_mtime
+    except OSError:
+        since = float("-inf")
+    began = time.time()
     dropped = []
     for entry in sorted(folder.glob("*-cache")):
         try:
+            if entry.stat().st_mtime < since:
+                continue
             decompress_executable(entry.read_bytes())
+        except FileNotFoundError:  # removed meanwhile (jax's own eviction, another process)
+            continue
         except Exception:
             try:
                 entry.unlink()
                 dropped.append(entry)
             except OSError:
                 pass
+    try:
+        marker.touch()
+        os.utime(marker, (began, began))
+    except OSError:
+        pass
     return dropped
