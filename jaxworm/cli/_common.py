@@ -280,3 +280,19 @@ class Progress:
             left = "" if done >= total or done == 0 else f", ~{eta:.0f} s left"
             self.stream.write(f"{self.label}: {done}/{total} ({100 * frac:.0f} %) after {elapsed:.0f} s{left}\n")
         self.stream.flush()
+
+
+def worker_count(args) -> int:
+    """``--workers``, or every core this process may use when it is not given."""
+    from jaxworm.parallel.workers import available_cores
+
+    return args.workers if args.workers is not None else len(available_cores())
+
+
+def note_interrupted(out: Path) -> None:
+    """Say so (stderr) when an earlier run stopped while writing the output set in ``out``."""
+    from jaxworm.io import outputs
+
+    if outputs.OutputSet.interrupted(out):
+        print(f"note: an earlier run stopped while writing the files in {out} ({outputs.OutputSet.MARKER}); "
+              "writing them all again", file=sys.stderr)

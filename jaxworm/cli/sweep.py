@@ -23,9 +23,11 @@ from ._common import (
     check_budget,
     nonnegative_float,
     nonnegative_int,
+    note_interrupted,
     output_file,
     output_folder,
     positive_int,
+    worker_count,
 )
 
 
@@ -89,12 +91,6 @@ def _executor(args):
     from jaxworm.parallel.executors import executor_from_args
 
     return executor_from_args(args)
-
-
-def _workers(args) -> int:
-    from jaxworm.parallel.workers import available_cores
-
-    return args.workers if args.workers is not None else len(available_cores())
 
 
 def write_csv(rows: list[dict], path: Path) -> Path:
@@ -202,19 +198,19 @@ def cmd_sweep(args) -> int:
         if args.fresh:
             sw.ChunkStore.discard(store)
         if isinstance(spec, GridSpec):  # several factors: one row per design and load (jaxworm.cli.explore)
-            rc = sweep_grid(args, spec, plan, estimate, store=store, workers=_workers(args))
+            rc = sweep_grid(args, spec, plan, estimate, store=store, workers=worker_count(args))
             sw.ChunkStore.discard(store)  # after the table is written
             return rc
         _warn_geometry([spec])
         t0 = time.perf_counter()
-        res = sw.run_plan(plan, workers=_workers(args), store=store, executor=_executor(args),
+        res = sw.run_plan(plan, workers=worker_count(args), store=store, executor=_executor(args),
                           progress=Progress(f"sweep {spec.name}"), keep_store=True)
         wall = time.perf_counter() - t0
         rows = res.rows()
         if args.out.suffix.lower() == ".parquet":  # with its provenance under the metadata key "jaxworm"
             from jaxworm.io.tables import write_table
 
-            write_table(_frame(rows), args.out, sweep_provenance(spec, plan, workers=_workers(args)))
+            write_table(_frame(rows), args.out, sweep_provenance(spec, plan, workers=worker_count(args)))
         else:
             write_csv(rows, args.out)
         if not args.no_plot:
@@ -264,7 +260,7 @@ def cmd_study(args) -> int:
     names = [f"{spec.name}.csv" for spec in specs]
     if not args.no_plot:
         names += [f"{spec.name}.png" for spec in specs] + ["study.png"]
-    _note_interrupted(out)
+    note_interrupted(out)
     chunks = out / ".chunks"
     with st.locked(chunks):  # one study into this folder at a time, until its last file is written
         _warn_geometry(specs)
@@ -274,7 +270,7 @@ def cmd_study(args) -> int:
             stores.append(store)
             if args.fresh:
                 sw.ChunkStore.discard(store)
-            res = sw.run_plan(plan, workers=_workers(args), store=store, executor=_executor(args), keep_store=True,
+            res = sw.run_plan(plan, workers=worker_count(args), store=store, executor=_executor(args), keep_store=True,
                               progress=Progress(f"study ({len(members)} figures)"))
             total_steps += res.info["simulated_steps"]
             compute_s += res.info["compute_s"]
@@ -330,7 +326,7 @@ def cmd_sensitivity(args) -> int:
         samples = sa.read_samples(plan, out / "samples.csv")
     else:
         check_budget(args, plan.sweep_plan(args.chunk_points).budget("sensitivity"))
-    _note_interrupted(out)
+    note_interrupted(out)
     store = out / ".chunks"
     names_out = (["samples.csv"] if not args.reanalyse else []) + ["sensitivity.csv", "sensitivity.png"]
     with st.locked(store):  # one run into this folder at a time, until its last file is written
@@ -339,7 +335,7 @@ def cmd_sensitivity(args) -> int:
         else:
             if args.fresh:
                 sw.ChunkStore.discard(store)
-            res = sa.run(plan, workers=_workers(args), chunk_points=args.chunk_points, store=store, keep_store=True,
+            res = sa.run(plan, workers=worker_count(args), chunk_points=args.chunk_points, store=store, keep_store=True,
                          executor=_executor(args), progress=Progress("sensitivity"))
         with outputs.OutputSet(out, "jaxworm sensitivity", names_out):
             if not args.reanalyse:
@@ -356,15 +352,6 @@ def cmd_sensitivity(args) -> int:
         top = ", ".join(f"{r.factor} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in res.top(load).itertuples())
         print(f"  {load:g} N: {top}")
     return 0
-
-
-def _note_interrupted(out: Path) -> None:
-    """Say so (stderr) when an earlier run stopped while writing the output set in ``out``."""
-    from jaxworm.io import outputs
-
-    if outputs.OutputSet.interrupted(out):
-        print(f"note: an earlier run stopped while writing the files in {out} ({outputs.OutputSet.MARKER}); "
-              "writing them all again", file=sys.stderr)
 
 
 def _spec_path(text: str) -> Path:

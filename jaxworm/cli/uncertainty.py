@@ -5,7 +5,6 @@ The study is :mod:`jaxworm.studies.uncertainty`; this module parses, calls it an
 
 from __future__ import annotations
 
-import sys
 import time
 
 from ._common import (
@@ -14,9 +13,11 @@ from ._common import (
     frequencies_arg,
     nonnegative_float,
     nonnegative_int,
+    note_interrupted,
     number_text,
     output_folder,
     positive_int,
+    worker_count,
 )
 
 
@@ -62,19 +63,16 @@ def run(args) -> int:
     from jaxworm.io import outputs
     from jaxworm.io import store as st
     from jaxworm.parallel.executors import executor_from_args
-    from jaxworm.parallel.workers import available_cores
     from jaxworm.plots.uncertainty import MEASURED_POWER_DENSITY, speed_load_band
     from jaxworm.studies import uncertainty as unc
 
     config = RunConfig(settle_s=args.settle, n_measure=args.measure_periods)
     grid = unc.GRID_HZ if args.frequencies is None else tuple(args.frequencies)
     executor = executor_from_args(args)
-    workers = args.workers if args.workers is not None else len(available_cores())
+    workers = worker_count(args)
     t0 = time.perf_counter()
     out = args.out
-    if outputs.OutputSet.interrupted(out):
-        print(f"note: an earlier run stopped while writing the files in {out} ({outputs.OutputSet.MARKER}); "
-              "writing them all again", file=sys.stderr)
+    note_interrupted(out)
     store = out / ".chunks"
     names = ["bands.csv", "bands_all.csv", "findings.csv", "runs.csv", "samples.csv", "bands.png"]
     with st.locked(store):  # one run into this folder at a time, until its last file is written
