@@ -1,16 +1,22 @@
 """The steady start against long runs from rest: accuracy, honesty of the status, and cost.
 
-    python scripts/check_steady_start.py [--out results/engine]
+    python scripts/check_steady_start.py [--points study|grid] [--study DIR] [--out results/engine]
 
-Seven designs (the prototype; coupler wire 0.6x and 1.6x, whose rotor-coupler time constants are
-0.65 s and 0.013 s; a 1.4x stator; a 1.6x stack; a 0.8x nut; a 0.5x housing wall) at 100..700 N and
-the six frequencies of the sweeps' coarse grid: 168 runs. The reference is a start from rest settled
-for 20 rotor-coupler time constants (at most 20 s). Each candidate (the default steady start, a few
-of its variants, and the former default: from rest, 5 time constants in 0.4..0.8 s) is scored by how
-many points it reports ``ok`` among those the reference settles, the largest and 95th-percentile
-error of its ``ok`` points, how many ``ok`` points are off by more than 0.3 %, how many it flags
-although they are within 0.3 %, and its mean steps per run. Writes ``steady_vs_rest.csv`` (every
-run) and ``steady_vs_rest.md``.
+The points are either every row of a nine-figure study (``--points study``, the default: each
+design, direction and load at the best frequency the study found, read from ``--study``, default
+``results/study``), or a fixed grid (``--points grid``: the prototype; coupler wire 0.6x and 1.6x,
+whose rotor-coupler time constants are 0.65 s and 0.013 s; a 1.4x stator; a 1.6x stack; a 0.8x nut; a
+0.5x housing wall; at 100..700 N and the six frequencies of the sweeps' coarse grid: 168 runs).
+
+The reference is a start from rest settled for 60 rotor-coupler time constants (at most 30 s),
+measured over the same window as every candidate (the sweeps' ``n_measure``), so that the
+comparison is of the starts alone. 20 time constants, the length first asked for, is itself a
+candidate: some points drift at an even rate for hundreds of periods (the prototype at 300 N /
+103 Hz for ~250) and are not settled by then. Each candidate is scored by how many points it reports
+``ok`` among those the reference settles, the largest and 95th-percentile error of its ``ok``
+points, how many ``ok`` points are off by more than 0.3 %, how many it flags although they are
+within 0.3 %, and its mean steps per run. Writes ``steady_vs_rest.csv`` (every run) and
+``steady_vs_rest.md``.
 """
 
 from __future__ import annotations
@@ -22,14 +28,51 @@ from pathlib import Path
 
 import numpy as np
 
-DESIGNS = [{}, {"coupler_wire_diameter": 0.6}, {"coupler_wire_diameter": 1.6}, {"stator_diameter": 1.4},
-           {"stack_length": 1.6}, {"nut_diameter": 0.8}, {"housing_thickness": 0.5}]
-LOADS_N = (100.0, 300.0, 500.0, 700.0)
+GRID_DESIGNS = [{}, {"coupler_wire_diameter": 0.6}, {"coupler_wire_diameter": 1.6}, {"stator_diameter": 1.4},
+                {"stack_length": 1.6}, {"nut_diameter": 0.8}, {"housing_thickness": 0.5}]
+GRID_LOADS_N = (100.0, 300.0, 500.0, 700.0)
 TOL = 3e-3
+REFERENCE_TAUS, REFERENCE_MAX_S = 60.0, 30.0
+
+
+def grid_points(engine, Case):
+    cases, push, loads, freqs = [], [], [], []
+    for fd in GRID_DESIGNS:
+        for load in GRID_LOADS_N:
+            for f in engine.DEFAULT_GRID_HZ:
+                cases.append(Case.of(fd))
+                push.append(1.0)
+                loads.append(load)
+                freqs.append(f)
+    return cases, np.array(push), np.array(loads), np.array(freqs)
+
+
+def study_points(study: Path, Case):
+    """Every row of a study with a speed: its design, direction, load and best frequency."""
+    import pandas as pd
+
+    files = sorted(study.glob("fig*.csv"))
+    if not files:
+        raise SystemExit(f"no study tables (fig*.csv) in {study}: run `jaxworm study --out {study}` first")
+    cases, push, loads, freqs = [], [], [], []
+    for path in files:
+        for row in pd.read_csv(path).itertuples():
+            if not np.isfinite(row.best_frequency_Hz):
+                continue
+            if row.factor == "tube_material":
+                cases.append(Case.of(material=str(row.factor_value)))
+            else:
+                cases.append(Case.of({row.factor: float(row.factor_value)}))
+            push.append(1.0 if row.direction == "push" else 0.0)
+            loads.append(float(row.load_N))
+            freqs.append(float(row.best_frequency_Hz))
+    return cases, np.array(push), np.array(loads), np.array(freqs)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", choices=("study", "grid"), default="study")
+    ap.add_argument("--study", type=Path, default=Path("results/study"))
     ap.add_argument("--out", type=Path, default=Path("results/engine"))
     args = ap.parse_args()
 
@@ -41,31 +84,27 @@ def main() -> int:
     from jaxworm.engine import batch as engine
     from jaxworm.studies.sweep import DEFAULT_SETTLING, SWEEP_CONFIG, Case, case_designs
 
-    cases, loads, freqs = [], [], []
-    for fd in DESIGNS:
-        for load in LOADS_N:
-            for f in engine.DEFAULT_GRID_HZ:
-                cases.append(Case.of(fd))
-                loads.append(load)
-                freqs.append(f)
+    if args.points == "study":
+        cases, push, loads, freqs = study_points(args.study, Case)
+        what = f"the {len(cases)} points of the study in `{args.study}` at their best frequencies"
+    else:
+        cases, push, loads, freqs = grid_points(engine, Case)
+        what = f"{len(cases)} runs: {len(GRID_DESIGNS)} designs x {len(GRID_LOADS_N)} loads x 6 frequencies"
     designs = case_designs(cases)
-    loads, freqs = np.array(loads), np.array(freqs)
-    w = np.ones(loads.size)
 
     def run(cfg, settling=None):
         t0 = time.perf_counter()
-        r = engine.run_points(designs, w, loads, freqs, cfg, settling=settling, batch=64)
+        r = engine.run_points(designs, push, loads, freqs, cfg, settling=settling, batch=32)
         return r, time.perf_counter() - t0
 
-    ref, ref_s = run(dataclasses.replace(SWEEP_CONFIG, start="rest", settle_s=0.0),
-                     dataclasses.replace(DEFAULT_SETTLING, taus=20.0, max_s=20.0))
+    rest = dataclasses.replace(SWEEP_CONFIG, start="rest", settle_s=0.0)
+    ref, ref_s = run(rest, dataclasses.replace(DEFAULT_SETTLING, taus=REFERENCE_TAUS, max_s=REFERENCE_MAX_S))
     good = (ref["status"] == 0) & (np.abs(ref["speed_m_per_s"]) > 2e-5)
     candidates = [
         ("steady (default)", SWEEP_CONFIG, None),
-        ("steady, blocks of 0.3 tau", dataclasses.replace(SWEEP_CONFIG, block_taus=0.3), None),
-        ("steady, at most 3 rounds", dataclasses.replace(SWEEP_CONFIG, max_rounds=3), None),
-        ("rest, 5 tau in 0.4..0.8 s (former default)", dataclasses.replace(SWEEP_CONFIG, start="rest"),
-         DEFAULT_SETTLING),
+        ("steady, wind_tol 2e-4", dataclasses.replace(SWEEP_CONFIG, wind_tol=2e-4), None),
+        ("rest, 20 tau (at most 20 s)", rest, dataclasses.replace(DEFAULT_SETTLING, taus=20.0, max_s=20.0)),
+        ("rest, 5 tau in 0.4..0.8 s", dataclasses.replace(SWEEP_CONFIG, start="rest"), DEFAULT_SETTLING),
     ]
     rows, table = [], []
     for name, cfg, settling in candidates:
@@ -81,7 +120,8 @@ def main() -> int:
             "wall_s": secs,
         })
         for i, case in enumerate(cases):
-            rows.append({"start": name, "design": ",".join(f"{k}={v}" for k, v in case.factors) or "prototype",
+            design = ",".join(f"{k}={v}" for k, v in case.factors) or (case.material or "prototype")
+            rows.append({"start": name, "design": design, "direction": "push" if push[i] else "pull",
                          "load_N": loads[i], "frequency_Hz": freqs[i], "speed_mm_s": 1e3 * r["speed_m_per_s"][i],
                          "reference_mm_s": 1e3 * ref["speed_m_per_s"][i], "rel_err": err[i],
                          "status": int(r["status"][i]), "reference_status": int(ref["status"][i]),
@@ -90,10 +130,12 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     pd.DataFrame(rows).to_csv(args.out / "steady_vs_rest.csv", index=False)
     t = pd.DataFrame(table)
+    command = "python scripts/check_steady_start.py" + (" --points grid" if args.points == "grid" else "")
     lines = ["# Steady start against long runs from rest", "",
-             "`python scripts/check_steady_start.py` (168 runs: 7 designs x 4 loads x 6 frequencies; reference: "
-             f"from rest, 20 rotor-coupler time constants, {ref['n_steps'].mean():.3g} steps per run, {ref_s:.0f} s; "
-             f"{int(good.sum())} of {good.size} reference runs settle).", "",
+             f"`{command}` ({what}; reference: from rest, {REFERENCE_TAUS:.0f} rotor-coupler time constants, at "
+             f"most {REFERENCE_MAX_S:.0f} s, {ref['n_steps'].mean():.3g} steps per run, {ref_s:.0f} s; "
+             f"{int(good.sum())} of {good.size} reference runs settle; every run measured over "
+             f"{SWEEP_CONFIG.n_measure} periods).", "",
              "| start | steps per run | ok / settled | max err of ok (%) | p95 err of ok (%) | ok but off > 0.3 % "
              "| flagged but within 0.3 % | wall (s) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]

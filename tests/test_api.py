@@ -1,6 +1,6 @@
 """The notebook entry points of jaxworm.api: frozen results that agree with the library they call.
 
-Short runs only: one run config (a steady start with one extrapolation round, speed over 2 periods,
+Short runs only: one run config (a steady start with at most 4 accelerated periods, speed over 2 periods,
 a loose steadiness tolerance) serves every test, so the compiled kernels are shared.
 """
 
@@ -18,7 +18,7 @@ from jaxworm.studies import gradients as grd
 from jaxworm.studies import optimize as opt
 from jaxworm.studies import sweep as sw
 
-CFG = RunConfig(settle_s=0.03, n_measure=2, max_rounds=1, steady_tol=0.2)
+CFG = RunConfig(settle_s=0.03, n_measure=2, accel_periods=4, steady_tol=0.2)
 GRID = (100.0, 150.0)
 
 

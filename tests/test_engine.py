@@ -1,4 +1,4 @@
-"""The engine: the steady start against long runs from rest, the slow-mode extrapolation, honest status."""
+"""The engine: the steady start against long runs from rest, the slow-mode acceleration, honest status."""
 
 import dataclasses
 
@@ -17,24 +17,51 @@ STEADY = RunConfig(n_measure=4)
 LONG = Settling(taus=20.0, max_s=10.0, flag_taus=3.0)
 
 
-def test_extrapolation_recovers_the_limit_of_a_first_order_relaxation():
-    # block means of x(t) = L + A exp(-t / tau) over three blocks of length T, and the value at the
-    # end of the third block: the jump must land exactly on L
-    L, A, tau, T = 0.82, 0.6, 0.11, 0.015
-    t = np.linspace(0.0, 3 * T, 300001)
-    x = L + A * np.exp(-t / tau)
-    means = [x[(t >= k * T) & (t < (k + 1) * T)].mean() for k in range(3)]
-    jump, q, ok = integrator.extrapolated_jump(*map(jnp.asarray, means))
-    assert bool(ok)
-    assert float(q) == pytest.approx(np.exp(-T / tau), rel=1e-4)
-    assert x[-1] + float(jump) == pytest.approx(L, abs=1e-5 * A)
+def _projective(change_of, w0, gamma0=2.0, gamma_max=50.0, periods=400, tol=1e-9):
+    """Projective acceleration of a scalar map as the engine does it: the list of states visited."""
+    w, prev, g, seen = w0, 0.0, gamma0, [w0]
+    for _ in range(periods):
+        ch = change_of(w)
+        g = float(integrator.acceleration_factor(jnp.asarray(ch), jnp.asarray(prev), jnp.asarray(g), gamma_max))
+        w = w + g * ch
+        prev = ch
+        seen.append(w)
+        if abs(g * ch) < tol:
+            break
+    return np.array(seen)
 
 
-@pytest.mark.parametrize("means", [(1.0, 0.5, 1.0), (1.0, 1.0, 1.0), (1.0, 1.1, 1.3), (0.0, 1.0, 1.99)])
-def test_extrapolation_refuses_what_is_not_a_contraction(means):
-    # oscillating, constant, growing or barely contracting block means: no jump
-    jump, _, ok = integrator.extrapolated_jump(*map(jnp.asarray, means))
-    assert not bool(ok) and float(jump) == 0.0
+def test_acceleration_reaches_the_fixed_point_of_a_slow_relaxation_in_a_few_periods():
+    # a first-order relaxation contracting by q = 0.98 per period needs ~1000 periods to close to 1e-9;
+    # the accelerated map reaches the same fixed point, exactly, in a few dozen
+    limit, q = 0.37, 0.98
+    path = _projective(lambda w: (1.0 - q) * (limit - w), 1.5)
+    assert path[-1] == pytest.approx(limit, abs=1e-8)
+    assert len(path) < 60
+
+
+def test_acceleration_follows_an_even_drift_and_stops_at_its_end():
+    # a wind-up that falls at a constant rate until it meets its fixed point (a kink, as the motor's
+    # rated speed gives): the factor grows while the drift lasts and falls back where it ends
+    def change(w):
+        return -0.003 if w > 0.44 else 0.5 * (0.435 - w)
+
+    path = _projective(change, 1.2, gamma_max=30.0)
+    assert path[-1] == pytest.approx(0.435, abs=1e-6)
+    assert len(path) < 0.25 * (1.2 - 0.44) / 0.003  # far fewer periods than the drift's own ~250
+    assert np.all(path > 0.435 - 0.1)  # no wild overshoot past the end of the drift
+
+
+@pytest.mark.parametrize("change, previous, gamma, expected", [
+    (0.5, 1.0, 2.0, 2.0),  # r = 0.5: 1 - q = 0.25, the factor for a contraction of 0.5 is 2
+    (0.9, 1.0, 2.0, 3.0),  # r = 0.9: wants 10, grows by at most 1.5 per period
+    (1.3, 1.0, 8.0, 1.0),  # speeding up: not a first-order relaxation, no acceleration
+    (-0.5, 1.0, 4.0, 1.3333333333333333),  # overshoot: the factor falls
+    (0.3, 0.0, 5.0, 5.0),  # no change before: kept
+])
+def test_acceleration_factor_follows_the_measured_ratio(change, previous, gamma, expected):
+    got = integrator.acceleration_factor(jnp.asarray(change), jnp.asarray(previous), jnp.asarray(gamma), 50.0)
+    assert float(got) == pytest.approx(expected)
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +93,20 @@ def test_steady_start_costs_a_fraction_of_the_long_run(comparison):
     assert steady["n_steps"].sum() < 0.3 * rest["n_steps"].sum()
 
 
+def test_a_point_that_drifts_for_hundreds_of_periods_is_found_or_flagged():
+    # the prototype at 300 N / 103 Hz: its wind-ups fall at an even rate for ~250 periods (2.4 s, 30
+    # rotor-coupler time constants) before they settle; an extrapolation of a first-order relaxation
+    # stopped 5 % short and called it ok. The reference runs from rest for 60 time constants.
+    d = case_designs([Case.of({})])
+    steady = engine.run_points(d, [1.0], [300.0], [103.0], STEADY)
+    ref = engine.run_points(d, [1.0], [300.0], [103.0], dataclasses.replace(STEADY, start="rest", settle_s=0.0),
+                            settling=Settling(taus=60.0, max_s=10.0, flag_taus=3.0))
+    assert ref["status"][0] == 0
+    error = abs(steady["speed_m_per_s"][0] / ref["speed_m_per_s"][0] - 1.0)
+    assert error < 3e-3 or jaxworm.STATUS_NAMES[steady["status"][0]] != "ok"
+    assert steady["n_steps"][0] < 0.3 * ref["n_steps"][0]
+
+
 def test_an_unsettled_run_is_not_reported_ok(prototype):
     # from rest with 30 ms of settling the prototype is still far from its steady speed: the
     # convergence measure (drift of the window times the relaxation still to come) must say so
@@ -92,7 +133,7 @@ def test_lanes_working_through_a_queue_give_each_run_its_own_record():
     # two lanes take seven runs of different lengths one after another (a lane that finishes takes
     # the next run at once); every run's record equals that of the same run alone in the same two
     # lanes (the lane count is the compiled vector width: a different width rounds differently)
-    cfg = RunConfig(n_measure=2, max_rounds=2)
+    cfg = RunConfig(n_measure=2, accel_periods=8)
     cases = [Case.of({}), Case.of({"coupler_wire_diameter": 1.4}), Case.of({"stack_length": 1.3})] * 3
     designs = case_designs(cases[:7])
     loads = np.array([100.0, 300.0, 500.0, 700.0, 200.0, 400.0, 600.0])
@@ -101,12 +142,12 @@ def test_lanes_working_through_a_queue_give_each_run_its_own_record():
     assert len(set(queued["n_steps"])) > 3  # runs of different lengths, so lanes were refilled
     for i in range(7):
         one = engine.run_points(engine.take(designs, [i]), [1.0], loads[i:i + 1], freqs[i:i + 1], cfg, batch=2)
-        for key in ("speed_m_per_s", "steadiness", "status", "n_steps", "rounds"):
+        for key in ("speed_m_per_s", "steadiness", "status", "n_steps", "accel_periods"):
             assert one[key][0] == queued[key][i], (i, key)
 
 
 def test_a_queue_runs_only_its_first_n_runs():
-    cfg = RunConfig(n_measure=2, max_rounds=1)
+    cfg = RunConfig(n_measure=2, accel_periods=4)
     designs = case_designs([Case.of({})] * 4)
     m, _, plans, _ = engine._prepare(designs, jnp.ones(4), jnp.full(4, 300.0), float("inf"), 0.0, (0.0, 0.0, 0.0),
                                      start="steady", config=cfg.static_part())
@@ -180,7 +221,7 @@ def test_climb_and_full_grid_give_the_same_peak_to_the_last_bit():
     cases = [Case.of({}), Case.of({"stator_diameter": 1.4})]
     loads = np.array([500.0, 500.0])
     designs = case_designs(cases)
-    cfg = RunConfig(n_measure=2, max_rounds=2)
+    cfg = RunConfig(n_measure=2)
     grid = engine.peak_over_frequency(designs, np.ones(2), loads, config=cfg, search="grid")
     climb = engine.peak_over_frequency(designs, np.ones(2), loads, config=cfg, search="climb")
     for key in ("best_frequency_Hz", "speed_m_per_s", "status", "steadiness"):

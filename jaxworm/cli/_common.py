@@ -240,8 +240,9 @@ def add_start_option(parser: argparse.ArgumentParser, default: str | None = "ste
     if "--start" in parser._option_string_actions:
         return
     parser.add_argument("--start", choices=STARTS, default=default,
-                        help="steady (default): extrapolate the slow coupler wind-up to its limit and measure "
-                        "once it has converged; rest: start with the motors at rest and settle for a time")
+                        help="steady (default): drive the slow coupler wind-ups to their periodic state by projective "
+                        "acceleration and measure once they are at rest; rest: start with the motors at rest and "
+                        "settle for a time")
 
 
 def run_config(args):

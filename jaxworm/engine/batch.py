@@ -11,24 +11,28 @@ direction, load)). What they guarantee:
   count). Another lane count is another compiled vector width, which rounds differently in the
   last bits, and the nuts' stick-slip can amplify that: up to ~3e-4 relative in a run's speed
   was seen between batches of 32 and 512.
-* **Runs start near their periodic steady state** (``start="steady"``, the default). The slow part
-  of a start-up is the coupler wind-up phi - theta relaxing while the HUSM rotor lags on its
+* **Runs are driven to their periodic steady state** (``start="steady"``, the default). The slow
+  part of a start-up is the coupler wind-up phi - theta relaxing while the HUSM rotor lags on its
   torsion spring (the time constant (dT/domega) / k_c is 0.08 s for the prototype, seconds for
-  thin wires or large stators, and the nut's own torque-speed dependence stretches it further).
-  After a short warm-up the run measures the wind-up over three equal blocks of periods, takes the
-  limit of that first-order relaxation (Aitken's delta-squared, :func:`jaxworm.engine.integrator.
-  extrapolated_jump`), shifts both rotors there, and repeats; then it settles a few periods and
-  measures. ``start="rest"`` is the plain start (couplers wound to stall torque, motors at rest)
-  settled for a time from the design's time constant, as before; the two can be compared.
-* **Convergence is measured per run.** The steadiness ratio of the measuring window's two halves
-  is scaled by the relaxation still to come, (1 + rho) / (2 (1 - rho)) for a per-half-window
-  contraction rho taken from the run's last accepted extrapolation (else from the design's time
-  constant): a run whose speed would still move by more than ``steady_tol`` is ``not_steady``.
+  thin wires or large stators), and it is not one exponential: the two wind-ups' mean and their
+  difference relax at different rates, and some operating points drift at an even rate for
+  hundreds of periods before they settle (the prototype at 300 N / 103 Hz). After a short warm-up
+  each period's own change of the wind-ups is taken several times over (projective integration,
+  :func:`jaxworm.engine.integrator.simulate_planned`), with factors that follow each mode's own
+  measured rate; a periodic state is where the change vanishes, so the state reached is the
+  dynamics' own. Then the run settles a few periods and measures. ``start="rest"`` is the plain
+  start (couplers wound to stall torque, motors at rest) settled for a time from the design's time
+  constant, as before; the two can be compared.
+* **Convergence is measured per run.** A steady start that does not bring the wind-ups' shift
+  below its tolerance within its periods is ``not_steady``; for every run the steadiness ratio of
+  the measuring window's two halves is scaled by the relaxation still to come on the design's time
+  constant, (1 + rho) / (2 (1 - rho)) for the per-half-window contraction rho: a run whose speed
+  would still move by more than ``steady_tol`` is ``not_steady``.
 * **Lanes work through a queue.** Runs are sorted by the steps they need, longest first, and each
   kernel call gives ``batch`` lanes a queue of ``QUEUE_LANES * batch`` runs: a lane whose run is
   done writes its record and takes the next run at once, so the lanes stay busy until the queue is
   empty (with calls of ``batch`` runs each call lasted as long as its longest run: 47 % of the lane
-  steps of the nine-figure study were useful; the queue made the runs of ``scripts/check_steady_start.py``'s
+  steps of the nine-figure study were useful; the queue made the runs of ``scripts/check_steady_start.py --points grid``'s
   168 points 2.1x faster, bit for bit the same). One compiled kernel (per ``batch`` and
   ``n_measure``) serves every call; with several local devices each call's runs are spread over
   them instead, a lane per run.
@@ -60,6 +64,11 @@ DEFAULT_BATCH = 32
 QUEUE_LANES = 8
 #: Starts a run can take.
 STARTS = ("steady", "rest")
+#: A steady start's first acceleration factor, and the bounds of its factors: at most ``ACCEL_MAX_TAUS``
+#: rotor-coupler time constants in periods, and at most ``ACCEL_MAX`` (see :func:`plan_run`).
+ACCEL_START = 2.0
+ACCEL_MAX_TAUS = 4.0
+ACCEL_MAX = 50.0
 
 
 def take(tree, idx):
@@ -121,29 +130,28 @@ def plan_run(m, frequency_Hz, dt_max_s, start: str, config, settle_min, settling
 
     ``config`` is a :class:`jaxworm.engine.simulate.RunConfig` (its start-specific fields); a start from
     rest settles for ``settle_min`` seconds or the rule ``settling = (taus, max_s, flag_taus)``. A
-    steady start's first block is ``config.block_taus`` rotor-coupler time constants long (so that
-    the wind-up contracts by a measurable ratio over a block whatever the design), in whole periods;
-    its jumps stop below ``config.jump_tol`` of the stall wind-up T_b / k_c.
+    steady start accelerates for at most ``config.accel_periods`` periods, until a period's shift of
+    the wind-ups would be below ``config.wind_tol`` of the stall wind-up T_b / k_c; its factor starts
+    at ``ACCEL_START`` and is at most ``ACCEL_MAX_TAUS`` rotor-coupler time constants in periods
+    (the factor that would close a first-order relaxation of that time constant in one period is
+    one time constant in periods; the adaptation keeps the factor near half that, the bound only
+    limits what a bad estimate can do), within [2, ``ACCEL_MAX``].
     """
     n = integrator.steps_in_period(frequency_Hz, dt_max_s)
     i32 = jnp.int32
     tau = coupler_time_constant(m)
     keep = config.n_measure + 1
+    zero = jnp.zeros((), i32)
     if start == "rest":
         settle_s, settled = settle_time(tau, settle_min, settling)
         warm = jnp.maximum(jnp.ceil(settle_s * frequency_Hz - 1e-9).astype(i32), 1)
-        plan = integrator.Plan(n, warm, jnp.ones((), i32), jnp.zeros((), i32), jnp.zeros((), i32),
-                               0.0 * tau, warm + keep + 1)
+        plan = integrator.Plan(n, warm, zero, 0.0 * tau, 1.0 + 0.0 * tau, 1.0 + 0.0 * tau, zero, warm + keep + 1)
         return plan, settled
-    block = jnp.clip(jnp.round(config.block_taus * tau * frequency_Hz), 1, integrator.MAX_BLOCK_PERIODS).astype(i32)
-    rounds = config.max_rounds
-    grown = jnp.minimum(block * (2**rounds - 1), rounds * integrator.MAX_BLOCK_PERIODS)
-    settle_periods = jnp.minimum(config.warm_periods + 3 * grown + config.settle_periods,
-                                 jnp.ceil(config.max_settle_s * frequency_Hz))
-    max_periods = settle_periods + keep + 1
-    plan = integrator.Plan(n, jnp.asarray(config.warm_periods, i32), block, jnp.asarray(rounds, i32),
-                           jnp.asarray(config.settle_periods, i32), config.jump_tol * m.stall_torque_Nm / m.k_coupler,
-                           max_periods.astype(i32))
+    warm, accel, settle = (jnp.asarray(v, i32) for v in (config.warm_periods, config.accel_periods,
+                                                          config.settle_periods))
+    gamma_max = jnp.clip(ACCEL_MAX_TAUS * tau * frequency_Hz, 2.0, ACCEL_MAX)
+    plan = integrator.Plan(n, warm, accel, config.wind_tol * m.stall_torque_Nm / m.k_coupler, ACCEL_START + 0.0 * tau,
+                           gamma_max, settle, warm + accel + settle + keep + 1)
     return plan, jnp.ones((), bool)
 
 
@@ -185,22 +193,20 @@ def _loop(models, load, freq, plans, n_runs, *, n_keep, lanes):
 
 @partial(jax.jit, static_argnames=("n_measure",))
 def _post(models, crit, plans, settled, rec, freq, steady_tol, *, n_measure):
-    def post(m, crit, plan, settled, period, ratio, ratio_block, capped, f_hz):
+    def post(m, crit, plan, settled, period, converged, capped, f_hz):
         speed, steadiness = observables.steady_speed(period, f_hz)
-        # relaxation still to come: per-period contraction from the run's own extrapolation, else tau
-        r_tau = jnp.exp(-1.0 / (f_hz * coupler_time_constant(m)))
-        r_run = jnp.where(jnp.isfinite(ratio), ratio, 0.0) ** (1.0 / ratio_block)
-        rho = jnp.maximum(r_run, r_tau) ** (n_measure // 2)
+        # relaxation still to come, for a first-order relaxation on the design's rotor-coupler time constant
+        rho = jnp.exp(-1.0 / (f_hz * coupler_time_constant(m))) ** (n_measure // 2)
         remaining = steadiness * (1.0 + rho) / (2.0 * (1.0 - rho))
         dt = 1.0 / (f_hz * plan.steps_per_period)
         code = observables.status_code(period, remaining, dt <= crit, steady_tol)
-        unsettled = ~settled | capped
+        unsettled = ~settled | capped | ~converged
         code = jnp.where(unsettled & (code == observables.STATUS["ok"]), observables.STATUS["not_steady"], code)
         return speed, remaining, code, m.total_mass_kg
 
-    speed, remaining, code, mass = jax.vmap(post)(models, crit, plans, settled, rec.period, rec.block_ratio,
-                                                  rec.block_periods, rec.capped, freq)
-    return speed, remaining, code, mass, rec.steps, rec.rounds, 1.0 / (freq * plans.steps_per_period)
+    speed, remaining, code, mass = jax.vmap(post)(models, crit, plans, settled, rec.period, rec.converged,
+                                                  rec.capped, freq)
+    return speed, remaining, code, mass, rec.steps, rec.accel_periods, 1.0 / (freq * plans.steps_per_period)
 
 
 def _kernel(designs, push, load, freq, n_runs, dt_cap, steady_tol, settle_min, settling, *, start, config, lanes):
@@ -248,7 +254,8 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     :class:`jaxworm.studies.sweep.Settling` or None: ``config.settle_s`` for every design). Returns numpy
     arrays of shape (n,): ``speed_m_per_s``, ``steadiness`` (the relaxation still to come, relative),
     ``status`` (codes of :data:`jaxworm.engine.observables.STATUS_NAMES`), ``mass_kg``, ``n_steps`` (steps
-    each run recorded), ``rounds`` (extrapolations made), ``dt_s`` (each run's step), ``power_W`` and
+    each run recorded), ``accel_periods`` (periods a steady start accelerated), ``dt_s`` (each run's step),
+    ``power_W`` and
     ``power_density_W_per_kg``.
     """
     from .simulate import RunConfig
@@ -267,7 +274,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
         lanes, queue = None, int(math.ceil(batch / n_dev) * n_dev)
     else:  # ``batch`` lanes working through a queue of runs
         lanes, queue = batch, QUEUE_LANES * batch
-    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps", "rounds", "dt_s")
+    keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps", "accel_periods", "dt_s")
     out = {k: np.empty(n) for k in keys}
     if n == 0:
         return _finish(out, load)
@@ -307,7 +314,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
 def _finish(out, load):
     out["status"] = out["status"].astype(int)
     out["n_steps"] = out["n_steps"].astype(np.int64)
-    out["rounds"] = out["rounds"].astype(int)
+    out["accel_periods"] = out["accel_periods"].astype(int)
     out["power_W"] = load * out["speed_m_per_s"]
     out["power_density_W_per_kg"] = out["power_W"] / out["mass_kg"]
     return out

@@ -247,74 +247,73 @@ def trajectory(m: mdl.Model, load_N, frequency_Hz, *, n_periods: int, steps_per_
 # --- runs that start near their periodic steady state ---------------------------------------------
 
 class Plan(NamedTuple):
-    """How one run is laid out, in whole periods of its own drive frequency (traced integers).
+    """How one run is laid out, in whole periods of its own drive frequency (traced).
 
     The run warms up for ``warm`` periods (the load ramps in over the first). Then, for a steady
-    start (``max_rounds`` > 0), it makes rounds of three blocks of ``block`` periods: after each
-    round the slow coupler wind-up is extrapolated to its limit (:func:`extrapolated_jump`) and
-    both rotors are shifted there. Rounds go on while the jump exceeds ``jump_tol_rad``, at most
-    ``max_rounds`` of them; a round whose relaxation is too slow to extrapolate from its blocks
-    doubles the block length for the next. Then ``settle`` periods, then the measuring window.
-    Every field may differ between the lanes of a batch.
+    start (``accel_periods`` > 0), the slow coupler wind-ups are driven to their periodic state by
+    projective acceleration (see :func:`simulate_planned`) for at most ``accel_periods`` periods,
+    until a period's shift of the wind-ups would be below ``tol_rad``; the acceleration factor starts
+    at ``gamma0`` and stays within [1, ``gamma_max``]. Then ``settle`` periods, then the measuring
+    window. A run is cut at ``max_periods``. Every field may differ between the lanes of a batch.
     """
 
     steps_per_period: jax.Array
     warm: jax.Array
-    block: jax.Array
-    max_rounds: jax.Array
+    accel_periods: jax.Array
+    tol_rad: jax.Array
+    gamma0: jax.Array
+    gamma_max: jax.Array
     settle: jax.Array
-    jump_tol_rad: jax.Array
     max_periods: jax.Array
 
     def least_periods(self, n_measure):
         """Periods of the shortest run the plan allows (the cost estimate for ordering runs)."""
-        return self.warm + 3 * self.block * jnp.minimum(self.max_rounds, 1) + self.settle + n_measure
+        return self.warm + jnp.minimum(self.accel_periods, ACCEL_MIN_PERIODS) + self.settle + n_measure
 
 
-#: Largest accepted contraction of the slow wind-up per block: closer to 1 the extrapolation
-#: divides by ~(1 - q) and amplifies the period-to-period scatter of the block means.
-MAX_BLOCK_RATIO = 0.95
-#: Longest block (periods) a round may grow to.
-MAX_BLOCK_PERIODS = 64
+#: Contraction per period that an acceleration factor is set for.
+ACCEL_TARGET = 0.5
+#: Ratios of successive own changes within this of 1 count as an even drift.
+ACCEL_DRIFT = 0.05
+#: Largest growth of an acceleration factor from one period to the next.
+ACCEL_GROWTH = 1.5
+#: Largest shift of a wind-up in one period, in stall wind-ups T_b / k_c (a bound on the damage of a
+#: bad estimate: the nuts' clamping can be lost when a wind-up falls too far at once).
+ACCEL_CAP = 0.05
+#: Fewest accelerated periods before the tolerance may end the acceleration.
+ACCEL_MIN_PERIODS = 3
 
 
-def extrapolated_jump(b0, b1, b2):
-    """Shift (rad) that moves a first-order relaxation from the end of block 2 to its limit.
+def acceleration_factor(change, previous, gamma, gamma_max):
+    """New projective-acceleration factor of a slow mode from its own changes over two periods.
 
-    ``b0, b1, b2`` are the means of a slowly relaxing variable over three consecutive, equally long
-    blocks. For x(t) = L + A exp(-t / tau) the differences of block means form a geometric series of
-    ratio q = exp(-T_b / tau) = (b2 - b1) / (b1 - b0) (Aitken's delta-squared), the limit is
-    L = b2 + (b2 - b1) q / (1 - q), and the value at the end of block 2 lies at
-    (b2 - L) q lambda / (1 - q) from L, lambda = -ln q (the mean of exp over a block against its end
-    value). The jump is L minus that end value. It is refused (0) unless 0 < q < MAX_BLOCK_RATIO: an
-    oscillating or non-contracting sequence is not a first-order relaxation, and the run then
-    relaxes on its own dynamics.
-
-    Returns ``(jump, q, accepted)``.
+    Under the factor ``gamma`` a first-order relaxation of contraction q per period has successive
+    own changes in the ratio r = 1 - gamma (1 - q), so 1 - q = (1 - r) / gamma, and the factor that
+    gives the contraction ``ACCEL_TARGET`` is gamma (1 - ACCEL_TARGET) / (1 - r). An even drift (r
+    within ``ACCEL_DRIFT`` of 1) sets no bound; a relaxation that speeds up (r above that: not
+    first order, e.g. a nut's clamping giving way) falls back to 1, no acceleration. The factor grows
+    by at most ``ACCEL_GROWTH`` per period and stays in [1, ``gamma_max``]; with no previous change
+    (the first accelerated period) it is kept.
     """
-    d1 = b1 - b0
-    d2 = b2 - b1
-    safe = jnp.where(d1 == 0.0, 1.0, d1)
-    q = jnp.where(d1 == 0.0, 0.0, d2 / safe)
-    ok = (q > 0.0) & (q < MAX_BLOCK_RATIO)
-    qs = jnp.where(ok, q, 0.5)
-    lam = -jnp.log(qs)
-    jump = d2 * qs * qs * lam / (1.0 - qs) ** 2
-    return jnp.where(ok, jump, 0.0), q, ok
+    seen = previous != 0.0
+    r = change / jnp.where(seen, previous, 1.0)
+    drift = r > 1.0 - ACCEL_DRIFT
+    want = jnp.where(drift, jnp.inf, gamma * (1.0 - ACCEL_TARGET) / jnp.where(drift, 1.0, 1.0 - r))
+    want = jnp.where(r > 1.0 + ACCEL_DRIFT, 1.0, want)
+    return jnp.where(seen, jnp.clip(jnp.minimum(want, ACCEL_GROWTH * gamma), 1.0, gamma_max), gamma)
 
 
 class LaneRecord(NamedTuple):
-    """What a planned run keeps: the period record, its length and its slow-mode measurements."""
+    """What a planned run keeps: the period record, its length and how its acceleration ended."""
 
     period: PeriodRecord
     steps: jax.Array  # steps the run recorded (it ends when its measuring window is full)
-    block_ratio: jax.Array  # per-block contraction of the last accepted extrapolation (nan if none)
-    block_periods: jax.Array  # the block length of that extrapolation
-    rounds: jax.Array  # extrapolation rounds made
+    accel_periods: jax.Array  # periods accelerated
+    converged: jax.Array  # the acceleration ended within its tolerance (True for a run without one)
     capped: jax.Array  # the run reached max_periods before its window was full
 
 
-_WARM, _JUMP, _SETTLE, _MEASURE, _DONE = 0, 1, 2, 3, 4
+_WARM, _ACCEL, _SETTLE, _MEASURE, _DONE = 0, 1, 2, 3, 4
 
 
 class _Lane(NamedTuple):
@@ -324,17 +323,17 @@ class _Lane(NamedTuple):
     slot: jax.Array
     k: jax.Array  # periods completed
     phase: jax.Array
-    in_phase: jax.Array  # periods completed in this phase (warm, settle, measure) or block (jump)
+    in_phase: jax.Array  # periods completed in this phase
     gap: jax.Array
     vmax: jax.Array
-    acc: jax.Array
-    blk: jax.Array
-    b0: jax.Array
-    b1: jax.Array
-    block: jax.Array
-    rounds: jax.Array
-    ratio: jax.Array
-    ratio_block: jax.Array
+    w0_d: jax.Array  # coupler wind-ups at the last period end, after its shift
+    w0_h: jax.Array
+    g_mean: jax.Array  # acceleration factors of the wind-ups' mean and half difference
+    g_diff: jax.Array
+    c_mean: jax.Array  # their own changes over the last accelerated period
+    c_diff: jax.Array
+    accelerated: jax.Array
+    converged: jax.Array
     steps: jax.Array
     capped: jax.Array
 
@@ -352,10 +351,20 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
 
     Every lane steps on its own (its own step counter, drive phase and load ramp), so a run's record
     is exactly that of the run alone, whatever it is queued or batched with; a lane with nothing
-    left to run keeps stepping unrecorded (no masking of the state is needed). The slow variable is
-    the mean coupler wind-up of the two motors, phi - theta; each extrapolation shifts both rotors by
-    the same angle (the rotor speeds follow within a millisecond, their own time constant
-    J / (dT/domega)). Returns a :class:`LaneRecord` per run of the queue.
+    left to run keeps stepping unrecorded (no masking of the state is needed).
+
+    The steady start is projective integration of the slow variables, the two coupler wind-ups
+    phi - theta (the HUSM rotors lag their nuts on the torsion springs, time constants of 0.01 s to
+    seconds against drive periods of milliseconds; everything else settles within a few periods).
+    The full dynamics run every step; at each period end the wind-ups' own change over that period
+    is taken ``gamma`` times (both rotors shifted by ``gamma - 1`` times it), for the wind-ups' mean
+    and half difference apart, each with a factor set from its own last two changes
+    (:func:`acceleration_factor`). A periodic state has no change over a period, so the shifts
+    vanish there and the state the run reaches is the dynamics' own, not an estimate; the
+    acceleration only takes the slow modes there sooner (a mode of contraction q per period
+    contracts by 1 - gamma (1 - q)). It ends when a period's shift of both modes would be below
+    ``tol_rad`` (after at least ``ACCEL_MIN_PERIODS`` periods), or after ``accel_periods`` periods,
+    not converged. Returns a :class:`LaneRecord` per run of the queue.
     """
     keep = n_keep + 1
     size = load_N.shape[0]
@@ -366,8 +375,10 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         s0 = mdl.initial_state(m)
         dtype = s0.y_A.dtype
         z, f0 = jnp.int32(0), jnp.zeros((), dtype)
-        return _Lane(s0, jnp.zeros(keep, dtype), z, z, z, jnp.int32(_WARM), z, jnp.asarray(jnp.inf, dtype), f0, f0, z,
-                     f0, f0, plan.block, z, jnp.asarray(jnp.nan, dtype), plan.block, z, jnp.zeros((), bool))
+        g0 = jnp.asarray(plan.gamma0, dtype)
+        return _Lane(s0, jnp.zeros(keep, dtype), z, z, z, jnp.int32(_WARM), z, jnp.asarray(jnp.inf, dtype), f0,
+                     s0.ph_d - s0.th_d, s0.ph_h - s0.th_h, g0, g0, f0, f0, z, plan.accel_periods <= 0, z,
+                     jnp.zeros((), bool))
 
     def constants(m, f, plan):
         # loop-invariant per-run values, computed once a run: divisions are the step's slowest arithmetic
@@ -378,7 +389,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
                 tuple(dt / mi for mi in mdl.inertias(m)))
 
     def lane_step(c: _Lane, m, load, plan, const):
-        """One step of one lane: the physics, the sentinels and the slow-variable sum."""
+        """One step of one lane: the physics and the sentinels."""
         dtype = c.s.y_A.dtype
         inv_n, dt, stroke, h_over_m = const
         live = c.phase != _DONE
@@ -388,12 +399,10 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         dd, dh = flank_deltas(m, s)
         gap = jnp.where(live, jnp.minimum(c.gap, jnp.minimum(dd, dh)), c.gap)
         vmax = jnp.where(live, jnp.maximum(c.vmax, jnp.abs(output_position_speed(m, s))), c.vmax)
-        acc = c.acc + jnp.where(c.phase == _JUMP, 0.5 * (s.ph_d - s.th_d + s.ph_h - s.th_h), 0.0)
-        return c._replace(s=s, gap=gap, vmax=vmax, acc=acc, steps=c.steps + live.astype(jnp.int32))
+        return c._replace(s=s, gap=gap, vmax=vmax, steps=c.steps + live.astype(jnp.int32))
 
     def period_end(c: _Lane, m, plan):
-        """What happens when a lane ends a period: record, extrapolate, change phase (else: nothing)."""
-        dtype = c.s.y_A.dtype
+        """What happens when a lane ends a period: record, accelerate, change phase (else: nothing)."""
         n = plan.steps_per_period
         s = c.s
         live = c.phase != _DONE
@@ -402,51 +411,50 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         buf = jnp.where(end & (jnp.arange(keep) == c.slot), output_position(m, s), c.buf)
         slot = jnp.where(end, jnp.where(c.slot == keep - 1, 0, c.slot + 1), c.slot)
 
-        # the slow-variable blocks of the jump phase
-        jumping = c.phase == _JUMP
-        block_done = jumping & pe & (c.in_phase == c.block - 1)
-        mean = c.acc / (c.block * n).astype(dtype)  # the block may have grown: not a constant
-        third = block_done & (c.blk == 2)
-        jump, q, ok = extrapolated_jump(c.b0, c.b1, mean)
-        shift = jnp.where(third, jump, 0.0)
-        s = s._replace(ph_d=s.ph_d + shift, ph_h=s.ph_h + shift)
-        rounds = c.rounds + third.astype(jnp.int32)
-        ratio = jnp.where(third & ok, q, c.ratio)
-        ratio_block = jnp.where(third & ok, c.block, c.ratio_block)
-        too_slow = third & (q >= MAX_BLOCK_RATIO)
-        block = jnp.where(too_slow, jnp.minimum(2 * c.block, MAX_BLOCK_PERIODS), c.block)
-        # a round ends the jump phase when its jump was small, it could not extrapolate (and not
-        # because the blocks were too short), or the rounds are used up
-        stop = third & ((ok & (jnp.abs(jump) < plan.jump_tol_rad)) | (~ok & ~too_slow) | (rounds >= plan.max_rounds))
-        b0 = jnp.where(block_done & (c.blk == 0), mean, c.b0)
-        b1 = jnp.where(block_done & (c.blk == 1), mean, c.b1)
-        blk = jnp.where(block_done, jnp.where(c.blk == 2, 0, c.blk + 1), c.blk)
-        acc = jnp.where(block_done, 0.0, c.acc)
+        # projective acceleration of the wind-ups' mean and half difference
+        accel = pe & (c.phase == _ACCEL)
+        wd, wh = s.ph_d - s.th_d, s.ph_h - s.th_h
+        ch_mean = 0.5 * ((wd - c.w0_d) + (wh - c.w0_h))
+        ch_diff = 0.5 * ((wd - c.w0_d) - (wh - c.w0_h))
+        g_mean = jnp.where(accel, acceleration_factor(ch_mean, c.c_mean, c.g_mean, plan.gamma_max), c.g_mean)
+        g_diff = jnp.where(accel, acceleration_factor(ch_diff, c.c_diff, c.g_diff, plan.gamma_max), c.g_diff)
+        cap = ACCEL_CAP * m.stall_torque_Nm / m.k_coupler
+        sh_mean = jnp.where(accel, jnp.clip((g_mean - 1.0) * ch_mean, -cap, cap), 0.0)
+        sh_diff = jnp.where(accel, jnp.clip((g_diff - 1.0) * ch_diff, -cap, cap), 0.0)
+        s = s._replace(ph_d=s.ph_d + sh_mean + sh_diff, ph_h=s.ph_h + sh_mean - sh_diff)
+        w0_d = jnp.where(pe, wd + sh_mean + sh_diff, c.w0_d)
+        w0_h = jnp.where(pe, wh + sh_mean - sh_diff, c.w0_h)
+        c_mean, c_diff = jnp.where(accel, ch_mean, c.c_mean), jnp.where(accel, ch_diff, c.c_diff)
+        accelerated = c.accelerated + accel.astype(jnp.int32)
+        small = jnp.maximum(g_mean * jnp.abs(ch_mean), g_diff * jnp.abs(ch_diff)) < plan.tol_rad
+        met = accel & (accelerated >= ACCEL_MIN_PERIODS) & small
+        accel_done = met | (accel & (accelerated >= plan.accel_periods))
 
         # phases advance at period ends
         in_phase = jnp.where(pe, c.in_phase + 1, c.in_phase)
-        in_phase = jnp.where(block_done, 0, in_phase)
         k = c.k + pe.astype(jnp.int32)
         phase = c.phase
-        to_jump = pe & (phase == _WARM) & (in_phase >= plan.warm) & (plan.max_rounds > 0)
-        to_settle = (pe & (phase == _WARM) & (in_phase >= plan.warm) & (plan.max_rounds <= 0)) | stop
-        phase = jnp.where(to_jump, _JUMP, jnp.where(to_settle, _SETTLE, phase))
-        in_phase = jnp.where(to_jump | to_settle, 0, in_phase)
+        warm_done = pe & (phase == _WARM) & (in_phase >= plan.warm)
+        to_accel = warm_done & (plan.accel_periods > 0)
+        to_settle = (warm_done & ~to_accel) | accel_done
+        phase = jnp.where(to_accel, _ACCEL, jnp.where(to_settle, _SETTLE, phase))
+        in_phase = jnp.where(to_accel | to_settle, 0, in_phase)
         to_measure = pe & (phase == _SETTLE) & (in_phase >= plan.settle)
         phase = jnp.where(to_measure, _MEASURE, phase)
         in_phase = jnp.where(to_measure, 0, in_phase)
         full = pe & (phase == _MEASURE) & (in_phase >= n_keep)
-        cap = pe & (k >= plan.max_periods) & ~full
-        phase = jnp.where((full | cap) & live, _DONE, phase)
-        capped = c.capped | (cap & live)
-        return c._replace(s=s, buf=buf, slot=slot, k=k, phase=phase, in_phase=in_phase, acc=acc, blk=blk, b0=b0,
-                          b1=b1, block=block, rounds=rounds, ratio=ratio, ratio_block=ratio_block, capped=capped)
+        cap_hit = pe & (k >= plan.max_periods) & ~full
+        phase = jnp.where((full | cap_hit) & live, _DONE, phase)
+        capped = c.capped | (cap_hit & live)
+        return c._replace(s=s, buf=buf, slot=slot, k=k, phase=phase, in_phase=in_phase, w0_d=w0_d, w0_h=w0_h,
+                          g_mean=g_mean, g_diff=g_diff, c_mean=c_mean, c_diff=c_diff, accelerated=accelerated,
+                          converged=c.converged | met, capped=capped)
 
     def record(c: _Lane, plan):
         """A finished lane's record (the ring buffer oldest first)."""
         order = jnp.mod(c.slot + jnp.arange(keep), keep)
         period = PeriodRecord(c.buf[order], jnp.minimum(c.k, c.steps // plan.steps_per_period), c.gap, c.vmax)
-        return LaneRecord(period, c.steps, c.ratio, c.ratio_block, c.rounds, c.capped)
+        return LaneRecord(period, c.steps, c.accelerated, c.converged, c.capped)
 
     def gather(tree, idx):
         return jax.tree_util.tree_map(lambda x: x[idx], tree)
@@ -466,8 +474,8 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
     c = c._replace(phase=jnp.where(run < size, c.phase, _DONE))
     dtype = c.s.y_A.dtype
     zero_i, zero_f = jnp.zeros(size + 1, jnp.int32), jnp.zeros(size + 1, dtype)
-    out = LaneRecord(PeriodRecord(jnp.zeros((size + 1, keep), dtype), zero_i, zero_f, zero_f), zero_i, zero_f,
-                     zero_i, zero_i, jnp.zeros(size + 1, bool))  # row ``size``: where idle lanes write
+    out = LaneRecord(PeriodRecord(jnp.zeros((size + 1, keep), dtype), zero_i, zero_f, zero_f), zero_i, zero_i,
+                     jnp.zeros(size + 1, bool), jnp.zeros(size + 1, bool))  # row ``size``: where idle lanes write
 
     def run_until_a_lane_finishes(c, lane_m, lane_load, lane_plan, consts, active):
         """Step every lane until some active lane finishes its run (or none is left running)."""
@@ -476,7 +484,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
 
         def body(c):
             # the bookkeeping of period ends runs only on the steps where some lane ends a period (one in
-            # hundreds to thousands): its extrapolation, divisions and phase logic cost no time otherwise
+            # hundreds to thousands): its acceleration, divisions and phase logic cost no time otherwise
             c = jax.vmap(lane_step)(c, lane_m, lane_load, lane_plan, consts)
             ends = c.i == lane_plan.steps_per_period - 1
             c = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(period_end)(x, lane_m, lane_plan), lambda x: x, c)

@@ -49,14 +49,15 @@ class RunConfig:
     """How each operating point is simulated.
 
     ``start`` is ``"steady"`` (default) or ``"rest"`` (see :mod:`jaxworm.engine.batch`). A steady start
-    warms up for ``warm_periods`` periods, then extrapolates the slow coupler wind-up from rounds of
-    three blocks, each first ``block_taus`` rotor-coupler time constants long (whole periods, at
-    least one), until a jump is below ``jump_tol`` of the stall wind-up or ``max_rounds`` are made,
-    then settles ``settle_periods`` periods. A start from rest settles for ``settle_s`` seconds (or a
-    time from the design's rotor-coupler time constant, :class:`jaxworm.studies.sweep.Settling`). Speed is
-    then measured over ``n_measure`` whole drive periods; a run whose speed would still move by more
-    than ``steady_tol`` (relative) is ``not_steady``. ``dt_s`` caps each run's step (s); ``None``
-    takes ``integrator.SAFETY`` times the run's own design's critical step.
+    warms up for ``warm_periods`` periods, then drives the slow coupler wind-ups to their periodic
+    state by projective acceleration (:func:`jaxworm.engine.integrator.simulate_planned`) until a
+    period's shift of them would be below ``wind_tol`` of the stall wind-up T_b / k_c, for at most
+    ``accel_periods`` periods (a run that does not get there is ``not_steady``), then settles
+    ``settle_periods`` periods. A start from rest settles for ``settle_s`` seconds (or a time from the
+    design's rotor-coupler time constant, :class:`jaxworm.engine.batch.Settling`). Speed is then
+    measured over ``n_measure`` whole drive periods; a run whose speed would still move by more than
+    ``steady_tol`` (relative) is ``not_steady``. ``dt_s`` caps each run's step (s); ``None`` takes
+    ``integrator.SAFETY`` times the run's own design's critical step.
     """
 
     settle_s: float = 0.4
@@ -65,11 +66,9 @@ class RunConfig:
     dt_s: float | None = None
     start: str = "steady"
     warm_periods: int = 2
-    block_taus: float = 0.2
-    max_rounds: int = 5
-    jump_tol: float = 2e-3
+    accel_periods: int = 60
+    wind_tol: float = 1e-4
     settle_periods: int = 2
-    max_settle_s: float = 2.0
 
     def __post_init__(self):
         if self.n_measure < 2 or self.n_measure % 2:
@@ -80,10 +79,8 @@ class RunConfig:
             raise ValueError(f"the time step must be positive, got {self.dt_s}")
         if self.start not in engine.STARTS:
             raise ValueError(f"unknown start {self.start!r}; use one of {engine.STARTS}")
-        if (self.warm_periods < 1 or not 0 <= self.max_rounds <= 12 or self.settle_periods < 0
-                or not self.block_taus > 0.0 or not self.jump_tol > 0.0):
-            raise ValueError("warm_periods >= 1, 0 <= max_rounds <= 12, settle_periods >= 0, block_taus > 0 "
-                             "and jump_tol > 0 are needed")
+        if self.warm_periods < 1 or self.accel_periods < 0 or self.settle_periods < 0 or not self.wind_tol > 0.0:
+            raise ValueError("warm_periods >= 1, accel_periods >= 0, settle_periods >= 0 and wind_tol > 0 are needed")
 
     def static_part(self) -> RunConfig:
         """The fields that shape the compiled kernel (the others are traced)."""
