@@ -17,8 +17,8 @@ def test_run_steps_is_settling_and_periods_times_steps_per_period():
 
 @pytest.mark.parametrize("refine", [0, 2])
 def test_the_sweep_estimate_matches_the_steps_a_sweep_simulates(refine):
-    # a start from rest: its length is what the estimate counts (a steady start's rounds are
-    # adaptive, bounded by max_settle_s)
+    # a start from rest: its length is what the estimate counts (a steady start's acceleration is
+    # adaptive: see the next test)
     cfg = RunConfig(settle_s=0.02, n_measure=2, start="rest")
     cases = sw.one_factor_cases("stack_length", [0.8, 1.0, 1.2]) + sw.one_factor_cases("thread_lead", [3.0])
     grid = (110.0, 150.0, 200.0)
@@ -28,6 +28,20 @@ def test_the_sweep_estimate_matches_the_steps_a_sweep_simulates(refine):
     # thread_lead 3.0 is infeasible and not run; the refinement lies inside the grid (estimated at its middle)
     assert est.runs == 3 * (len(grid) + refine)
     assert est.steps == pytest.approx(res.info["simulated_steps"], rel=0.01 if refine == 0 else 0.15)
+
+
+def test_the_sweep_estimate_of_a_steady_start_bounds_its_longest_run():
+    # a steady start accelerates for as many periods as its wind-ups need (at most accel_periods):
+    # the estimate takes a typical count, and its longest run is the plan's bound
+    cfg = RunConfig(n_measure=2)
+    cases = sw.one_factor_cases("stack_length", [0.8, 1.2])
+    grid = (110.0, 150.0)
+    est = budget.sweep_budget("test", cases, [300.0], "push", grid, 0, cfg, None)
+    res = sw.run_sweep(cases, [300.0], grid=grid, refine_points=0, config=cfg, settling=None, chunk_points=1, batch=4)
+    per_run = res.info["simulated_steps"] / est.runs
+    assert 0.5 < est.steps / res.info["simulated_steps"] < 2.0
+    assert est.longest_run_steps >= per_run
+    assert "steady start" in est.detail
 
 
 def test_a_budget_names_the_option_that_raises_its_limit():

@@ -153,6 +153,9 @@ def test_uncertainty_command_writes_its_files_and_resumes(tmp_path, capsys):
     with open(out / "samples.csv") as fh:
         samples = list(csv.DictReader(fh))
     assert len(samples) == 2 and tuple(samples[0])[0] == "model"
+    fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
+    for row, model in zip(samples, unc.draw(2), strict=True):  # the models the runs were made with
+        assert [float(row[f]) for f in fields] == pytest.approx([float(getattr(model, f)) for f in fields], rel=1e-5)
     assert (out / "bands.png").stat().st_size > 0
 
 

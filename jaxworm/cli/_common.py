@@ -283,6 +283,13 @@ class Progress:
         self.stream.flush()
 
 
+def add_worker_options(p) -> None:
+    """``--workers`` and ``--fresh``, the options of every command that runs chunks on worker processes."""
+    p.add_argument("--workers", type=positive_int, default=None, metavar="K",
+                   help="worker processes, each pinned to one core (default: every core this process may use)")
+    p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
+
+
 def worker_count(args) -> int:
     """``--workers``, or every core this process may use when it is not given."""
     from jaxworm.parallel.workers import available_cores

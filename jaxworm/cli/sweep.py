@@ -20,6 +20,7 @@ from ._common import (
     UsageError,
     add_budget_options,
     add_start_option,
+    add_worker_options,
     check_budget,
     nonnegative_float,
     nonnegative_int,
@@ -33,8 +34,7 @@ from ._common import (
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     add_start_option(p, default=None)
-    p.add_argument("--workers", type=positive_int, default=None, metavar="K",
-                   help="worker processes, each pinned to one core (default: every core this process may use)")
+    add_worker_options(p)
     p.add_argument("--chunk-points", type=positive_int, default=64, metavar="P",
                    help="(design, load) points per chunk, the unit of work and of resuming (default 64)")
     p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
@@ -48,7 +48,6 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    "time constants are reported not_steady")
     p.add_argument("--measure-periods", type=positive_int, default=None, metavar="K",
                    help="even number of drive periods over which speed is measured")
-    p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
     from jaxworm.parallel.executors import add_executor_options
 
     add_executor_options(p)

@@ -10,6 +10,7 @@ import time
 from ._common import (
     Progress,
     UsageError,
+    add_worker_options,
     frequencies_arg,
     nonnegative_float,
     nonnegative_int,
@@ -44,9 +45,7 @@ def register(sub) -> None:
                    help="simulated seconds of settling before speed is measured (default 0.4)")
     p.add_argument("--measure-periods", type=positive_int, default=4, metavar="K",
                    help="even number of drive periods over which speed is measured (default 4)")
-    p.add_argument("--workers", type=positive_int, default=None, metavar="K",
-                   help="worker processes, each pinned to one core (default: every core this process may use)")
-    p.add_argument("--fresh", action="store_true", help="ignore finished chunks of an earlier run and start over")
+    add_worker_options(p)
     from jaxworm.parallel.executors import add_executor_options
 
     add_executor_options(p)
@@ -80,7 +79,6 @@ def run(args) -> int:
             st.ChunkStore.discard(store)
         res = unc.study(n, seed=args.seed, config=config, grid_Hz=grid, refine_points=args.refine, workers=workers,
                         store=store, keep_store=True, executor=executor, progress=Progress(f"uncertainty (N = {n})"))
-        models = unc.draw(n, seed=args.seed)
         fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
         title = f"prototype: {len(res.consistent)} of {n} drawn models consistent with the measurement"
         with outputs.OutputSet(out, "jaxworm uncertainty", names):
@@ -91,7 +89,7 @@ def run(args) -> int:
                                                       "power_density_W_per_kg", "status"), res.runs)
             outputs.write_csv_rows(out / "samples.csv", ["model", *fields],
                                    [{"model": i, **{f: float(getattr(m, f)) for f in fields}}
-                                    for i, m in enumerate(models)])
+                                    for i, m in enumerate(res.models)])
             outputs.write_with(out / "bands.png", lambda tmp: speed_load_band(res.bands, tmp, title=title))
         st.ChunkStore.discard(store)  # every output is written: the chunks are no longer needed
     wall = time.perf_counter() - t0

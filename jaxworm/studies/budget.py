@@ -45,6 +45,10 @@ DEFAULT_MAX_STEPS = 2e10
 DEFAULT_MAX_RUN_STEPS = 5e7
 #: Fewest integration steps per drive period where the drive and the contacts are resolved.
 MIN_STEPS_PER_PERIOD = 50
+#: Accelerated periods a steady start typically takes, for the estimate of a sweep's steps (the runs of
+#: the nine-figure study: median 13, mean 15, 90th percentile 23; the longest a run may take is its
+#: ``accel_periods``).
+TYPICAL_ACCEL_PERIODS = 15
 #: Most values a number list (``start:stop:step``) may expand to.
 MAX_LIST_VALUES = 100_000
 #: Bytes held per run in a kernel call (the derived model, the state, the period record and XLA's
@@ -299,21 +303,30 @@ def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_po
     w = direction_weight(direction)
     feas = np.flatnonzero(ok)
     crit, tau = (np.asarray(x, float) for x in engine.design_costs(engine.take(designs, feas), np.full(feas.size, w)))
-    settle = np.asarray(engine.settle_time(jnp.asarray(tau), config.settle_s, settling)[0], float)
     dt = integrator.SAFETY * crit
     if config.dt_s is not None:
         dt = np.minimum(dt, config.dt_s)
     # the refinement lies inside the grid: its runs cost about what the grid's middle costs
     freqs = np.concatenate([grid, np.full(int(refine_points), grid[len(grid) // 2])])
-    per_run = run_steps(freqs[None, :], dt[:, None], settle_s=settle[:, None], periods=config.n_measure)
+    if config.start == "steady":  # whole periods of the run's own frequency: typically, and at most
+        fixed = config.warm_periods + config.settle_periods + config.n_measure
+        typical = fixed + min(TYPICAL_ACCEL_PERIODS, config.accel_periods)
+        per_run = run_steps(freqs[None, :], dt[:, None], periods=typical)
+        longest = run_steps(freqs[None, :], dt[:, None], periods=fixed + config.accel_periods)
+        worst = np.unravel_index(np.argmax(longest), longest.shape)
+        detail = (f"at most {fixed + config.accel_periods} periods of a steady start at {freqs[worst[1]]:g} Hz "
+                  f"with dt {dt[worst[0]]:.3g} s")
+    else:
+        settle = np.asarray(engine.settle_time(jnp.asarray(tau), config.settle_s, settling)[0], float)
+        per_run = longest = run_steps(freqs[None, :], dt[:, None], settle_s=settle[:, None], periods=config.n_measure)
+        worst = np.unravel_index(np.argmax(per_run), per_run.shape)
+        detail = (f"{settle[worst[0]]:.3g} s settling and {config.n_measure} periods at {freqs[worst[1]]:g} Hz "
+                  f"with dt {dt[worst[0]]:.3g} s")
     feasible_share = feas.size / pick.size
     points = len(cases) * n_loads * feasible_share
     steps = float(points * np.mean(per_run.sum(axis=1)))
-    worst = np.unravel_index(np.argmax(per_run), per_run.shape)
-    detail = (f"{settle[worst[0]]:.3g} s settling and {config.n_measure} periods at {freqs[worst[1]]:g} Hz "
-              f"with dt {dt[worst[0]]:.3g} s")
     memory = float(sw.DEFAULT_BATCH * LANE_BYTES + len(cases) * 8 * 160 + len(cases) * n_loads * 8 * 24)
-    b = Budget(what, int(round(points * freqs.size)), steps, float(per_run.max()), memory, detail)
+    b = Budget(what, int(round(points * freqs.size)), steps, float(longest.max()), memory, detail)
     return estimate(b, float(feasible_share), int(pick.size))
 
 

@@ -268,6 +268,7 @@ class UncertaintyResult:
     consistent: list[int]  # the models whose own prototype meets CONDITION
     bands_all: list[dict]  # the bands over every drawn model, consistent or not
     info: dict = dataclasses.field(default_factory=dict)  # what the runs took (jaxworm.studies.sweep.run_designs)
+    models: tuple = ()  # the drawn models (Designs), in the order of the "model" index of the runs
 
 
 def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine_points: int = 2,
@@ -322,7 +323,7 @@ def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine
     kept = [r for r in runs if r["model"] in keep]
     return UncertaintyResult(bands=bands_from_runs(kept, band_loads), findings=findings_from_runs(kept, findings),
                              runs=runs, n_models=len(models), consistent=keep,
-                             bands_all=bands_from_runs(runs, band_loads), info=res["info"])
+                             bands_all=bands_from_runs(runs, band_loads), info=res["info"], models=tuple(models))
 
 
 def consistent_models(runs: Sequence[dict]) -> list[int]:
