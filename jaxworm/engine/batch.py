@@ -255,8 +255,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     arrays of shape (n,): ``speed_m_per_s``, ``steadiness`` (the relaxation still to come, relative),
     ``status`` (codes of :data:`jaxworm.engine.observables.STATUS_NAMES`), ``mass_kg``, ``n_steps`` (steps
     each run recorded), ``accel_periods`` (periods a steady start accelerated), ``dt_s`` (each run's step),
-    ``power_W`` and
-    ``power_density_W_per_kg``.
+    ``power_W`` and ``power_density_W_per_kg``.
     """
     from .simulate import RunConfig
 

@@ -244,7 +244,7 @@ def trajectory(m: mdl.Model, load_N, frequency_Hz, *, n_periods: int, steps_per_
     return t, states
 
 
-# --- runs that start near their periodic steady state ---------------------------------------------
+# --- runs driven to their periodic steady state ------------------------------------------------------
 
 class Plan(NamedTuple):
     """How one run is laid out, in whole periods of its own drive frequency (traced).
