@@ -32,10 +32,10 @@ direction, load)). What they guarantee:
   kernel call gives ``batch`` lanes a queue of ``QUEUE_LANES * batch`` runs: a lane whose run is
   done writes its record and takes the next run at once, so the lanes stay busy until the queue is
   empty (with calls of ``batch`` runs each call lasted as long as its longest run: 47 % of the lane
-  steps of the nine-figure study were useful; the queue made the runs of ``scripts/check_steady_start.py --points grid``'s
-  168 points 2.1x faster, bit for bit the same). One compiled kernel (per ``batch`` and
-  ``n_measure``) serves every call; with several local devices each call's runs are spread over
-  them instead, a lane per run.
+  steps of the nine-figure study were useful; the queue made the 168 runs of
+  ``scripts/check_steady_start.py --points grid`` 2.1x faster, bit for bit the same). One compiled
+  kernel (per ``batch`` and ``n_measure``) serves every call; with several local devices each
+  call's runs are spread over them instead, a lane per run.
 """
 
 from __future__ import annotations
