@@ -113,7 +113,8 @@ CASES = [
     ("sweep-negative-factor", "sweep {T}/negative.toml --out {T}/old.csv", "a number > 0"),
     ("sweep-grid-above-stroke-zero", "sweep {T}/highgrid.toml --out {T}/old.csv", "validity range"),
     ("sweep-out-png", "sweep {T}/good.toml --out {T}/old.png", "written as .parquet or .csv"),
-    ("sweep-long-settle", "sweep {T}/good.toml --settle 1e6 --out {T}/old.csv", "--max-run-steps"),
+    ("sweep-long-settle", "sweep {T}/good.toml --start rest --settle 1e6 --out {T}/old.csv", "--max-run-steps"),
+    ("sweep-settle-with-steady-start", "sweep {T}/good.toml --settle 1e6 --out {T}/old.csv", "--start rest"),
     ("sweep-zero-chunk", "sweep {T}/good.toml --chunk-points 0 --out {T}/old.csv", "must be > 0"),
     ("sweep-missing-spec", "sweep {T}/nope.toml --out {T}/old.csv", "no such sweep spec"),
     ("sweep-broken-toml", "sweep {T}/broken.toml --out {T}/old.csv", "not valid TOML"),
@@ -122,7 +123,8 @@ CASES = [
     ("sweep-over-budget", "sweep {T}/good.toml --max-steps 10 --out {T}/old.csv", "--max-steps"),
     # study
     ("study-specs-missing", "study --specs {T}/results --out {T}/study", "missing sweep specs"),
-    ("study-long-settle", "study --settle 1e6 --out {T}/study", "--max-run-steps"),
+    ("study-long-settle", "study --start rest --settle 1e6 --out {T}/study", "--max-run-steps"),
+    ("study-settle-with-steady-start", "study --settle-taus 3 --out {T}/study", "--start rest"),
     ("study-out-is-file", "study --out {T}/old.csv", "is a file"),
     ("study-over-budget", "study --max-steps 10 --out {T}/results", "--max-steps"),
     # sensitivity
@@ -181,7 +183,6 @@ CASES = [
     ("pareto-empty-entry", "pareto --stall-loads 1,,2 --out {T}/old.csv", "empty entry"),
     ("pareto-out-png", "pareto --out {T}/old.png", "written as .csv"),
     ("pareto-plot-csv", f"{PAR} --plot {{T}}/old.csv", "written as .png"),
-    ("pareto-long-settle", f"{PAR} --settle 1e6", "--max-run-steps"),
     ("pareto-no-materials", "pareto --materials , --out {T}/old.csv", "unknown material"),
     ("pareto-missing-optimum", f"{PAR} --optimum {{T}}/nope.json", "not an optimize result"),
     ("pareto-over-budget", f"{PAR} --max-steps 10", "--max-steps"),

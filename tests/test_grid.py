@@ -432,8 +432,8 @@ def test_a_wheel_installed_in_a_fresh_venv_runs_a_sweep_by_name(tmp_path):
     assert run(exe, "--version", cwd=elsewhere).split()[-1] == jaxworm.__version__
     assert "usage: jaxworm study" in run(exe, "study", "--help", cwd=elsewhere)
     out = elsewhere / "F.parquet"  # the paper's spec by name, made small by the command's options
-    run(exe, "sweep", "fig14b", "--out", out, "--settle", "0.01", "--settle-taus", "0", "--measure-periods", "2",
-        "--workers", "1", "--no-plot", cwd=elsewhere)
+    run(exe, "sweep", "fig14b", "--out", out, "--start", "rest", "--settle", "0.01", "--settle-taus", "0",
+        "--measure-periods", "2", "--workers", "1", "--no-plot", cwd=elsewhere)
     meta = json.loads(pq_.read_schema(out).metadata[b"jaxworm"])
     assert meta["jaxworm_version"] == jaxworm.__version__
     assert meta["jax_version"] == jax.__version__ and meta["numpy_version"] == np.__version__

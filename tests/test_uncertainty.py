@@ -120,11 +120,11 @@ def test_uncertainty_command_writes_its_files_and_resumes(tmp_path, capsys):
     assert main(["uncertainty", "--samples", "3", "--out", str(out)]) == 2
     # a run stopped after its first chunk, with the settings of the command below, leaves that chunk
     with pytest.raises(KeyboardInterrupt):
-        unc.study(2, config=RunConfig(settle_s=0.01, n_measure=2), grid_Hz=(100.0, 200.0), refine_points=0,
+        unc.study(2, config=RunConfig(n_measure=2), grid_Hz=(100.0, 200.0), refine_points=0,
                   store=out / ".chunks", stop_after=1)
     assert len(list((out / ".chunks").glob("chunk_*.npz"))) == 1
     capsys.readouterr()
-    rc = main(["uncertainty", "--samples", "2", "--out", str(out), "--settle", "0.01", "--measure-periods", "2",
+    rc = main(["uncertainty", "--samples", "2", "--out", str(out), "--measure-periods", "2",
                "--frequencies", "100,200", "--refine", "0", "--workers", "1"])
     assert rc == 0
     printed = capsys.readouterr().out

@@ -166,8 +166,6 @@ def register(sub) -> None:
     add_direction(p)
     p.add_argument("--out", type=output_file(".csv"), required=True, metavar="F.csv")
     p.add_argument("--plot", type=output_file(".png", what="figure"), default=None, metavar="F.png")
-    p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
-                   help="settling time (default: the sweep engine's)")
     add_budget_options(p)
     p.set_defaults(func=_pareto)
 
@@ -513,7 +511,7 @@ def _pareto(args) -> int:
             optimum = json.loads(args.optimum.read_text()).get("optimum")
         except (OSError, ValueError, AttributeError) as exc:
             raise UsageError(f"--optimum {args.optimum}: not an optimize result ({exc})") from None
-    config = SWEEP_CONFIG if args.settle is None else dataclasses.replace(SWEEP_CONFIG, settle_s=args.settle)
+    config = SWEEP_CONFIG  # a steady start: it runs until its wind-ups are at rest, with no settling time to set
     plan = pareto.ParetoPlan(load_N=args.load, samples=args.samples, materials=mats, stall_loads_N=args.stall_loads,
                              direction=args.direction, seed=args.seed, config=config)
     check_budget(args, plan.sweep_plan().budget("pareto"))

@@ -67,7 +67,13 @@ def _config(args, spec_config=None):
         if args.measure_periods % 2 or args.measure_periods < 2:
             raise UsageError("--measure-periods must be an even number >= 2")
         changes["n_measure"] = args.measure_periods
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    cfg = dataclasses.replace(cfg, **changes) if changes else cfg
+    given = [name for name, value in (("--settle", args.settle), ("--settle-taus", args.settle_taus),
+                                      ("--max-settle", args.max_settle)) if value is not None]
+    if given and cfg.start == "steady":  # they would be ignored: say so rather than run without them
+        raise UsageError(f"{', '.join(given)} set how long a start from rest settles; a steady start (the default) "
+                         "runs until its coupler wind-ups are at rest: add --start rest to settle for a set time")
+    return cfg
 
 
 def _settling(args, spec_settling):

@@ -12,7 +12,6 @@ from ._common import (
     UsageError,
     add_worker_options,
     frequencies_arg,
-    nonnegative_float,
     nonnegative_int,
     note_interrupted,
     number_text,
@@ -41,8 +40,6 @@ def register(sub) -> None:
                    help=f"coarse frequency grid of each peak search in Hz (default {number_text(unc.GRID_HZ)})")
     p.add_argument("--refine", type=nonnegative_int, default=2, metavar="K",
                    help="frequencies added around each coarse peak (default 2)")
-    p.add_argument("--settle", type=nonnegative_float, default=0.4, metavar="S",
-                   help="simulated seconds of settling before speed is measured (default 0.4)")
     p.add_argument("--measure-periods", type=positive_int, default=4, metavar="K",
                    help="even number of drive periods over which speed is measured (default 4)")
     add_worker_options(p)
@@ -65,7 +62,7 @@ def run(args) -> int:
     from jaxworm.plots.uncertainty import MEASURED_POWER_DENSITY, speed_load_band
     from jaxworm.studies import uncertainty as unc
 
-    config = RunConfig(settle_s=args.settle, n_measure=args.measure_periods)
+    config = RunConfig(n_measure=args.measure_periods)  # a steady start: no settling time to set
     grid = unc.GRID_HZ if args.frequencies is None else tuple(args.frequencies)
     executor = executor_from_args(args)
     workers = worker_count(args)
