@@ -2,7 +2,8 @@
 
 A line-by-line port of :func:`jaxworm.engine.integrator.step` and :func:`jaxworm.physics.model.forces` (with the
 helpers of ``stack``, ``contact``, ``clamp``, ``friction`` and ``motor`` they call) and of the loop of
-:func:`jaxworm.engine.integrator.simulate` around it: the same drive phase i / N, the same load ramp, the same
+:func:`jaxworm.engine.integrator.simulate` around it: the same drive phase i / N carried by the same rotation
+(:class:`jaxworm.engine.integrator.DrivePhase`), the same load ramp, the same
 N whole steps per period, the same ring buffer of period-end positions and the same two sentinels
 (most open thread flank, largest screw speed). Each design runs its own number of steps.
 
@@ -58,8 +59,6 @@ Params = namedtuple("Params", PARAMS)
 #: State variables in jaxworm's order (:class:`jaxworm.physics.model.State`).
 STATE = mdl.State._fields
 N_STATE = len(STATE)
-#: The load ramp's length in periods, read from jaxworm (a numba global is a compile-time constant).
-RAMP_PERIODS = float(integrator.RAMP_PERIODS)
 _STATE_LAYOUT = (
     "y_A", "y_M", "y_B", "y_s1", "y_s2", "y_d", "y_h", "y_t", "th_d", "th_h", "ph_d", "ph_h",
     "v_A", "v_M", "v_B", "v_s1", "v_s2", "v_d", "v_h", "v_t", "w_d", "w_h", "wr_d", "wr_h",
@@ -131,7 +130,7 @@ def run_inputs(batch: Batch, frequency_Hz):
 @njit(inline="always")
 def _polynomial_stiffness(load, c0, c1, c2, c3, c4, c5, f_b):
     """k_se(P) (N/m), Horner on P / F_b clipped to 0..1 [stack]."""
-    s = min(max(load / f_b, 0.0), 1.0)
+    s = min(max(load * (1.0 / f_b), 0.0), 1.0)
     acc = c5
     acc = acc * s + c4
     acc = acc * s + c3
@@ -161,11 +160,11 @@ def _bilinear_load(delta, k1, delta1, k2):
 @njit(inline="always")
 def _lugre(z, v, dt, mu_c, mu_s, v_s, sigma0, sigma1, sigma2):
     """Backward-Euler bristle update and friction coefficient F/N [friction]: ``(z_new, F/N)``."""
-    q = v / v_s
+    q = v * (1.0 / v_s)
     g = mu_c + (mu_s - mu_c) * math.exp(-(q * q))
     a = abs(v) * sigma0 / g if g > 0.0 else 0.0
     z_new = (z + dt * v) / (1.0 + dt * a)
-    dz = (z_new - z) / dt
+    dz = (z_new - z) * (1.0 / dt)
     return z_new, sigma0 * z_new + sigma1 * dz + sigma2 * v
 
 
@@ -173,8 +172,8 @@ def _lugre(z, v, dt, mu_c, mu_s, v_s, sigma0, sigma1, sigma2):
 def _motor_torque(om, stall, rated, rated_w, free_w):
     """HUSM torque (N m) on the bilinear torque-speed curve [motor]."""
     if om > rated_w:
-        return rated * (free_w - om) / (free_w - rated_w)
-    return rated + (stall - rated) * (rated_w - om) / rated_w
+        return rated * (free_w - om) * (1.0 / (free_w - rated_w))
+    return rated + (stall - rated) * (rated_w - om) * (1.0 / rated_w)
 
 
 # --- the time loop of one design ---------------------------------------------------------------------
@@ -189,7 +188,7 @@ def _flank(y_n, v_n, th, om, y_s, v_s, z, dt, k1, d1, k2, c_thr, p, r, ca, sa, c
     p_ax = max(elastic + c_thr * rate, 0.0) if delta > 0.0 else 0.0
     v_t = r * om * ca - (v_n - v_s) * sa
     z_new, mu = _lugre(z, v_t, dt, mu_c, mu_s, v_st, s0, s1, s2)
-    normal = p_ax / (ca * cb)
+    normal = p_ax * (1.0 / (ca * cb))
     f_t = -normal * mu
     force_nut = -p_ax - f_t * sa
     torque_nut = -p_ax * p + f_t * r * ca
@@ -239,16 +238,16 @@ def _integrate(q, b, load_N, n, dt, stroke, n_steps, s, out_pos, out_int, out_f)
                                          s[26, b], s[27, b], s[28, b])
     keep = out_pos.shape[0]
     i = 0  # step within the period
+    ph_c, ph_s = 1.0, 0.0  # cos and sin of pi i / n, carried by rotation [integrator.DrivePhase]
+    rot_c, rot_s = math.cos(math.pi / n), math.sin(math.pi / n)
     slot = 0
     k = 0
     gap = np.inf
     vmax = 0.0
     for j in range(n_steps):
         # drive and load at the start of the step [integrator.simulate]
-        phase = i / n
-        drive = 0.5 * (1.0 - math.cos(2.0 * math.pi * phase))
-        ramp = min(max(j / n / RAMP_PERIODS, 0.0), 1.0)
-        load = load_N * (0.5 * (1.0 - math.cos(math.pi * ramp)))
+        drive = ph_s * ph_s
+        load = load_N * (0.5 * (1.0 - ph_c) if j < n else 1.0)
 
         # forces [model.forces]
         y_sup = w * y_A + wp * y_B
@@ -256,7 +255,7 @@ def _integrate(q, b, load_N, n, dt, stroke, n_steps, s, out_pos, out_int, out_f)
         k_se = _polynomial_stiffness(p_stack, c0, c1, c2, c3, c4, c5, f_b)
         x = y_t - y_sup
         xdot = v_t - v_sup
-        f_stack = ((k_se - k_t) * stroke * drive - k_se * x) / (1.0 + w * k_se / k_section)
+        f_stack = ((k_se - k_t) * stroke * drive - k_se * x) / (1.0 + w * k_se * (1.0 / k_section))
         f_stack = f_stack - c_stack * xdot
 
         p_face = _unilateral(k_face, c_face, y_t - y_d, v_t - v_d)
@@ -281,8 +280,8 @@ def _integrate(q, b, load_N, n, dt, stroke, n_steps, s, out_pos, out_int, out_f)
         f_am = k_tube * (y_A - y_M) + c_tube * (v_A - v_M)
         f_mb = k_tube * (y_M - y_B) + c_tube * (v_M - v_B)
         support = -f_stack - p_hold
-        spl1 = -0.5 * f_spl * math.tanh(v_s1 / v_spl)
-        spl2 = -0.5 * f_spl * math.tanh(v_s2 / v_spl)
+        spl1 = -0.5 * f_spl * math.tanh(v_s1 * (1.0 / v_spl))
+        spl2 = -0.5 * f_spl * math.tanh(v_s2 * (1.0 / v_spl))
 
         # semi-implicit Euler: velocities from the forces, positions from the new velocities [integrator.step]
         v_A = v_A + (dt / m_A) * (-f_mount - f_am + w * support)
@@ -321,8 +320,10 @@ def _integrate(q, b, load_N, n, dt, stroke, n_steps, s, out_pos, out_int, out_f)
             slot = 0 if slot == keep - 1 else slot + 1
             k += 1
             i = 0
+            ph_c, ph_s = 1.0, 0.0
         else:
             i += 1
+            ph_c, ph_s = ph_c * rot_c - ph_s * rot_s, ph_s * rot_c + ph_c * rot_s
 
     final = (y_A, y_M, y_B, y_s1, y_s2, y_d, y_h, y_t, th_d, th_h, ph_d, ph_h,
              v_A, v_M, v_B, v_s1, v_s2, v_d, v_h, v_t, w_d, w_h, wr_d, wr_h,

@@ -11,6 +11,7 @@ import jaxworm
 from jaxworm.engine import batch as engine
 from jaxworm.engine import integrator, simulate
 from jaxworm.engine.simulate import RunConfig, TimeStepTooLarge, broadcast_design, evaluate
+from jaxworm.physics import stack
 
 
 def _speed(design, load, freq, config, direction="push"):
@@ -147,3 +148,22 @@ def test_damped_step_bound_is_the_schemes_stability_edge(zeta):
         assert radius(1.001 * h) > 1.0
     else:
         assert h == pytest.approx(m / c)
+
+
+@pytest.mark.parametrize("n", [3, 50, 4440, 20000])
+def test_the_rotating_drive_phase_gives_the_drive_and_the_ramp(n):
+    """The kernel's drive u/U and load ramp, carried by rotation, against their closed forms."""
+    steps = 3 * n + 5  # three whole periods (the rotation is reset at each start) and a few steps more
+    rot = integrator.phase_rotation(n)
+
+    def body(ph, j):
+        i = j % n
+        drive, ramp = integrator.drive_and_ramp(ph, j < n)
+        return integrator.advance_phase(ph, rot, i == n - 1), (drive, ramp)
+
+    j = jnp.arange(steps)
+    _, (drive, ramp) = jax.lax.scan(body, integrator.period_start(), j)
+    tol = 1e-16 * n + 1e-15  # the rotation's rounding grows by ~6e-17 a step
+    np.testing.assert_allclose(drive, stack.drive_fraction((j % n) / n), rtol=0, atol=tol)
+    np.testing.assert_allclose(ramp, integrator.load_ramp(j / n), rtol=0, atol=tol)
+    assert float(drive[0]) == 0.0 and float(ramp[0]) == 0.0 and float(ramp[n]) == 1.0

@@ -106,6 +106,51 @@ def load_ramp(t_over_period):
     return 0.5 * (1.0 - jnp.cos(jnp.pi * r))
 
 
+class DrivePhase(NamedTuple):
+    """cos and sin of pi i / N at the step i of a period of N steps, carried from step to step.
+
+    Both the drive and the load ramp are cosines of the step's phase: u/U = (1 - cos 2 pi i/N) / 2
+    = sin^2(pi i/N) (:func:`jaxworm.physics.stack.drive_fraction`), and over the first period, where
+    the run's step count j equals i, the ramp (1 - cos pi j/N) / 2 (:func:`load_ramp`, whose ramp
+    lasts ``RAMP_PERIODS`` = 1 period). So one rotation by pi / N per step (four multiplications,
+    reset to (1, 0) at every period start) gives both, where evaluating them costs a cosine each:
+    XLA's CPU backend lowers a vector cosine to one call of the C library's scalar cosine per lane,
+    and the step's three cosines took a third of its time. The rotation's rounding grows by ~6e-17 a
+    step: ~1e-12 by the end of a period of 20,000 steps (tests/test_integrator.py).
+    """
+
+    c: jax.Array
+    s: jax.Array
+
+
+def phase_rotation(n_steps_per_period, dtype=None):
+    """(cos, sin) of pi / N: the rotation of one step (computed once a run)."""
+    dtype = jnp.result_type(float) if dtype is None else dtype
+    a = jnp.pi / jnp.asarray(n_steps_per_period).astype(dtype)
+    return jnp.cos(a), jnp.sin(a)
+
+
+def period_start(dtype=None) -> DrivePhase:
+    """The phase of a period's first step, i = 0."""
+    dtype = jnp.result_type(float) if dtype is None else dtype
+    return DrivePhase(jnp.ones((), dtype), jnp.zeros((), dtype))
+
+
+def drive_and_ramp(ph: DrivePhase, in_first_period):
+    """u/U and the load ramp at phase ``ph``; ``in_first_period``: the run's step count j < N."""
+    if RAMP_PERIODS != 1.0:  # pragma: no cover  (the identity below is for a one-period ramp)
+        raise NotImplementedError("the rotating drive phase assumes a load ramp of one period")
+    return ph.s * ph.s, jnp.where(in_first_period, 0.5 * (1.0 - ph.c), 1.0)
+
+
+def advance_phase(ph: DrivePhase, rotation, ends_period) -> DrivePhase:
+    """The phase of the next step: rotated by pi / N, or back to i = 0 after a period's last step."""
+    cos_a, sin_a = rotation
+    c = ph.c * cos_a - ph.s * sin_a
+    s = ph.s * cos_a + ph.c * sin_a
+    return DrivePhase(jnp.where(ends_period, 1.0, c), jnp.where(ends_period, 0.0, s))
+
+
 def step(m: mdl.Model, s: mdl.State, *, load_N, drive, stroke_m, dt, dt_over_mass=None) -> mdl.State:
     """One semi-implicit Euler step of length ``dt`` (s).
 
@@ -173,13 +218,15 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps, n_keep: i
     # ``j mod n`` and ``k mod keep``: under vmap both moduli are per-design integer divisions, which
     # x86 does not vectorise, and a per-design dynamic index turns the buffer write into a scatter.
     # Counters and a one-hot select give the same values with neither.
+    rotation = phase_rotation(n, dtype)
+
     def body(carry, j):
-        s, buf, i, slot, k, gap, vmax = carry
-        phase = i.astype(dtype) / n
-        load = load_N * load_ramp(j.astype(dtype) / n)
-        s = step(m, s, load_N=load, drive=stack.drive_fraction(phase), stroke_m=stroke, dt=dt)
+        s, ph, buf, i, slot, k, gap, vmax = carry
+        drive, ramp = drive_and_ramp(ph, j < n)
+        s = step(m, s, load_N=load_N * ramp, drive=drive, stroke_m=stroke, dt=dt)
         dd, dh = flank_deltas(m, s)
         period_end = end = i == n - 1
+        ph = advance_phase(ph, rotation, period_end)
         if record_steps is None:
             gap = jnp.minimum(gap, jnp.minimum(dd, dh))
             vmax = jnp.maximum(vmax, jnp.abs(output_position_speed(m, s)))
@@ -191,14 +238,15 @@ def simulate(m: mdl.Model, load_N, frequency_Hz, dt_max_s, *, n_steps, n_keep: i
         buf = jnp.where(end & (slots == slot), output_position(m, s), buf)
         i = jnp.where(period_end, 0, i + 1)
         slot = jnp.where(end, jnp.where(slot == keep - 1, 0, slot + 1), slot)
-        return (s, buf, i, slot, k + end.astype(jnp.int32), gap, vmax), None
+        return (s, ph, buf, i, slot, k + end.astype(jnp.int32), gap, vmax), None
 
     zero = jnp.int32(0)
-    init = (s0, jnp.zeros(keep, dtype), zero, zero, zero, jnp.asarray(jnp.inf, dtype), jnp.zeros((), dtype))
+    init = (s0, period_start(dtype), jnp.zeros(keep, dtype), zero, zero, zero, jnp.asarray(jnp.inf, dtype),
+            jnp.zeros((), dtype))
     if isinstance(n_steps, int):
-        (s_end, buf, _, _, k, gap, vmax), _ = jax.lax.scan(body, init, jnp.arange(n_steps, dtype=jnp.int32))
+        (s_end, _, buf, _, _, k, gap, vmax), _ = jax.lax.scan(body, init, jnp.arange(n_steps, dtype=jnp.int32))
     else:
-        (s_end, buf, _, _, k, gap, vmax) = jax.lax.fori_loop(
+        (s_end, _, buf, _, _, k, gap, vmax) = jax.lax.fori_loop(
             jnp.int32(0), jnp.asarray(n_steps, jnp.int32), lambda j, c: body(c, j)[0], init)
     order = jnp.mod(k + jnp.arange(keep), keep)  # oldest first
     return PeriodRecord(buf[order], k, gap, vmax), s_end
@@ -229,17 +277,20 @@ def trajectory(m: mdl.Model, load_N, frequency_Hz, *, n_periods: int, steps_per_
     stroke = stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, frequency_Hz)
     total = n_periods * n
 
-    def one(s, j):
-        phase = jnp.mod(j, n) / n
-        load = load_N * load_ramp(j / n)
-        return step(m, s, load_N=load, drive=stack.drive_fraction(phase), stroke_m=stroke, dt=dt), None
+    rotation = phase_rotation(n)
 
-    def chunk(s, c):
+    def one(carry, j):
+        s, ph = carry
+        drive, ramp = drive_and_ramp(ph, j < n)
+        s = step(m, s, load_N=load_N * ramp, drive=drive, stroke_m=stroke, dt=dt)
+        return (s, advance_phase(ph, rotation, jnp.mod(j, n) == n - 1)), None
+
+    def chunk(carry, c):
         js = c * record_every + jnp.arange(record_every)
-        s, _ = jax.lax.scan(one, s, js)
-        return s, s
+        carry, _ = jax.lax.scan(one, carry, js)
+        return carry, carry[0]
 
-    _, states = jax.lax.scan(chunk, mdl.initial_state(m), jnp.arange(total // record_every))
+    _, states = jax.lax.scan(chunk, (mdl.initial_state(m), period_start()), jnp.arange(total // record_every))
     t = (jnp.arange(total // record_every) + 1) * record_every * dt
     return t, states
 
@@ -320,6 +371,7 @@ class _Lane(NamedTuple):
     s: mdl.State
     buf: jax.Array
     i: jax.Array  # step within the period
+    drive: DrivePhase  # cos and sin of pi i / N
     slot: jax.Array
     k: jax.Array  # periods completed
     phase: jax.Array
@@ -376,7 +428,8 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         dtype = s0.y_A.dtype
         z, f0 = jnp.int32(0), jnp.zeros((), dtype)
         g0 = jnp.asarray(plan.gamma0, dtype)
-        return _Lane(s0, jnp.zeros(keep, dtype), z, z, z, jnp.int32(_WARM), z, jnp.asarray(jnp.inf, dtype), f0,
+        return _Lane(s0, jnp.zeros(keep, dtype), z, period_start(dtype), z, z, jnp.int32(_WARM), z,
+                     jnp.asarray(jnp.inf, dtype), f0,
                      s0.ph_d - s0.th_d, s0.ph_h - s0.th_h, g0, g0, f0, f0, z, plan.accel_periods <= 0, z,
                      jnp.zeros((), bool))
 
@@ -385,17 +438,16 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         dtype = jnp.result_type(float)
         n = plan.steps_per_period
         dt = 1.0 / (f * n)
-        return (1.0 / n.astype(dtype), dt, stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f),
+        return (phase_rotation(n, dtype), dt, stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f),
                 tuple(dt / mi for mi in mdl.inertias(m)))
 
     def lane_step(c: _Lane, m, load, plan, const):
         """One step of one lane: the physics and the sentinels."""
-        dtype = c.s.y_A.dtype
-        inv_n, dt, stroke, h_over_m = const
+        _, dt, stroke, h_over_m = const
         live = c.phase != _DONE
-        # the run's own step counter times the load ramp: a lane's steps are its run's, from its start
-        s = step(m, c.s, load_N=load * load_ramp(c.steps.astype(dtype) * inv_n),
-                 drive=stack.drive_fraction(c.i * inv_n), stroke_m=stroke, dt=dt, dt_over_mass=h_over_m)
+        # the run's own step counter sets the load ramp: a lane's steps are its run's, from its start
+        drive, ramp = drive_and_ramp(c.drive, c.steps < plan.steps_per_period)
+        s = step(m, c.s, load_N=load * ramp, drive=drive, stroke_m=stroke, dt=dt, dt_over_mass=h_over_m)
         dd, dh = flank_deltas(m, s)
         gap = jnp.where(live, jnp.minimum(c.gap, jnp.minimum(dd, dh)), c.gap)
         vmax = jnp.where(live, jnp.maximum(c.vmax, jnp.abs(output_position_speed(m, s))), c.vmax)
@@ -488,7 +540,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
             c = jax.vmap(lane_step)(c, lane_m, lane_load, lane_plan, consts)
             ends = c.i == lane_plan.steps_per_period - 1
             c = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(period_end)(x, lane_m, lane_plan), lambda x: x, c)
-            return c._replace(i=jnp.where(ends, 0, c.i + 1))
+            return c._replace(i=jnp.where(ends, 0, c.i + 1), drive=advance_phase(c.drive, consts[0], ends))
 
         return jax.lax.while_loop(cond, body, c)
 

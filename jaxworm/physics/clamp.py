@@ -94,7 +94,7 @@ def flank_forces(axial_load_N, z, v_t, dt, lugre: friction.LuGre, *, p_m_per_rad
     and the torque along +theta. The screw's torque goes to the ball splines.
     """
     z_new, dz = friction.bristle_update(z, v_t, dt, lugre)
-    normal = axial_load_N / (cos_alpha * cos_beta)
+    normal = axial_load_N * (1.0 / (cos_alpha * cos_beta))  # a reciprocal XLA hoists out of a time loop
     f_t = -normal * friction.friction_coefficient(z_new, dz, v_t, lugre)
     force_nut = -axial_load_N - f_t * sin_alpha
     torque_nut = -axial_load_N * p_m_per_rad + f_t * pitch_radius_m * cos_alpha

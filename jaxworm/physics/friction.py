@@ -34,7 +34,9 @@ class LuGre(NamedTuple):
 
 def stribeck(v, p: LuGre):
     """g(v) (-): the steady friction coefficient without the viscous part."""
-    return p.mu_coulomb + (p.mu_static - p.mu_coulomb) * jnp.exp(-((v / p.stribeck_speed_m_per_s) ** 2))
+    # times the reciprocal of a parameter, not divided by it: in a time loop XLA then computes the
+    # reciprocal once, outside the loop (a division is the slowest arithmetic of a step)
+    return p.mu_coulomb + (p.mu_static - p.mu_coulomb) * jnp.exp(-((v * (1.0 / p.stribeck_speed_m_per_s)) ** 2))
 
 
 def bristle_update(z, v, dt, p: LuGre):
@@ -49,7 +51,7 @@ def bristle_update(z, v, dt, p: LuGre):
     g_safe = jnp.where(g > 0.0, g, 1.0)
     a = jnp.where(g > 0.0, jnp.abs(v) * p.sigma0_per_m / g_safe, 0.0)
     z_new = (z + dt * v) / (1.0 + dt * a)
-    return z_new, (z_new - z) / dt
+    return z_new, (z_new - z) * (1.0 / dt)
 
 
 def friction_coefficient(z, dz_dt, v, p: LuGre):

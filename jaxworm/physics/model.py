@@ -398,7 +398,8 @@ def forces(m: Model, s: State, *, load_N, drive, stroke_m, dt):
     k_se = stack.polynomial_stiffness(s.stack_load_N, m.kse_coefficients, m.blocked_force_N)
     x = s.y_t - y_sup
     xdot = s.v_t - v_sup
-    f_stack = stack.stack_load(x, stroke_m, drive, k_se, m.springs_N_per_m) / (1.0 + w * k_se / m.k_section)
+    # (reciprocals of parameters, not divisions by them: XLA hoists them out of the time loop)
+    f_stack = stack.stack_load(x, stroke_m, drive, k_se, m.springs_N_per_m) / (1.0 + w * k_se * (1.0 / m.k_section))
     f_stack = f_stack - m.c_stack * xdot
 
     # stack top on the driving nut's face
@@ -439,7 +440,7 @@ def forces(m: Model, s: State, *, load_N, drive, stroke_m, dt):
     f_mb = m.k_tube * (s.y_M - s.y_B) + m.c_tube * (s.v_M - s.v_B)
     support_reaction = -f_stack - p_hold  # what the stack base and the holding support push on
     # ball-spline drag, Coulomb regularised by tanh (no state needed: it only stops a free screw)
-    f_spline = -0.5 * m.spline_friction_N * jnp.tanh(jnp.stack([s.v_s1, s.v_s2]) / m.spline_speed_m_per_s)
+    f_spline = -0.5 * m.spline_friction_N * jnp.tanh(jnp.stack([s.v_s1, s.v_s2]) * (1.0 / m.spline_speed_m_per_s))
 
     out = Forces(
         f_A=-f_mount - f_am + w * support_reaction,
@@ -473,7 +474,7 @@ def potential_energy(m: Model, s: State, *, drive=0.0, stroke_m=0.0):
     w = m.push
     y_sup = w * s.y_A + (1.0 - w) * s.y_B
     k_se = stack.polynomial_stiffness(0.0, m.kse_coefficients, m.blocked_force_N)
-    k_st = k_se / (1.0 + w * k_se / m.k_section)
+    k_st = k_se / (1.0 + w * k_se * (1.0 / m.k_section))
     x0 = (k_se - m.springs_N_per_m) * stroke_m * drive / k_se
     pen_face = jnp.maximum(s.y_t - s.y_d, 0.0)
     k_hold = 1.0 / (1.0 / m.k_hold + (1.0 - w) / m.k_section)

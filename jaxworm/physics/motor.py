@@ -66,8 +66,9 @@ def torque_at_speed(omega_rad_per_s, stall_Nm, rated_Nm, rated_rad_per_s, free_r
     Beyond the free speed the torque turns negative (the friction drive brakes the rotor); driven
     backwards it rises above T_b on the stall-side slope (the stator holds the rotor).
     """
-    high = rated_Nm * (free_rad_per_s - omega_rad_per_s) / (free_rad_per_s - rated_rad_per_s)
-    low = rated_Nm + (stall_Nm - rated_Nm) * (rated_rad_per_s - omega_rad_per_s) / rated_rad_per_s
+    # reciprocals of parameters (hoisted out of a time loop by XLA) rather than divisions in every step
+    high = rated_Nm * (free_rad_per_s - omega_rad_per_s) * (1.0 / (free_rad_per_s - rated_rad_per_s))
+    low = rated_Nm + (stall_Nm - rated_Nm) * (rated_rad_per_s - omega_rad_per_s) * (1.0 / rated_rad_per_s)
     return jnp.where(omega_rad_per_s > rated_rad_per_s, high, low)
 
 

@@ -78,7 +78,7 @@ def stiffness_polynomial(blocked_force_N, **stiffness):
 
 def polynomial_stiffness(load_N, coefficients, blocked_force_N):
     """Evaluate the k_se polynomial (N/m) at ``load_N``, clipped to the fitted range 0..F_b."""
-    s = jnp.clip(load_N / blocked_force_N, 0.0, 1.0)
+    s = jnp.clip(load_N * (1.0 / blocked_force_N), 0.0, 1.0)  # a reciprocal XLA hoists out of a time loop
     acc = coefficients[POLY_DEGREE]
     for j in range(POLY_DEGREE - 1, -1, -1):
         acc = acc * s + coefficients[j]

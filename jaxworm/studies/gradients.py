@@ -296,10 +296,11 @@ def _pathwise_point(base, theta, push, load_N, dt_max, probe, steady_tol, *, to_
     j_end = periods * n_int - 1  # the window's period ends, as in integrator.simulate
     j_start = (periods - n_measure) * n_int - 1
 
-    def lane_step(s, ds, j):
-        i = jnp.mod(j, n_int)
-        drive = stack.drive_fraction(i.astype(dtype) / nf)
-        load = load_N * integrator.load_ramp(j.astype(dtype) / nf)
+    rotation = integrator.phase_rotation(n_int, dtype)
+
+    def lane_step(s, ds, ph, j):
+        drive, ramp = integrator.drive_and_ramp(ph, j < n_int)
+        load = load_N * ramp
 
         def f(pp, ss):
             return integrator.step(pp[0], ss, load_N=load, drive=drive, stroke_m=pp[2], dt=pp[1])
@@ -310,18 +311,19 @@ def _pathwise_point(base, theta, push, load_N, dt_max, probe, steady_tol, *, to_
         return push * x.y_s1 + (1.0 - push) * x.y_s2
 
     def inner(carry, j):
-        s, ds, buf, cnt, gap, vmax, d0, d1 = carry
-        s, ds = lane_step(s, ds, j)
+        s, ds, ph, buf, cnt, gap, vmax, d0, d1 = carry
+        s, ds = lane_step(s, ds, ph, j)
         dd, dh = integrator.flank_deltas(m, s)
         gap = jnp.minimum(gap, jnp.minimum(dd, dh))
         vmax = jnp.maximum(vmax, jnp.abs(integrator.output_position_speed(m, s)))
         end = jnp.mod(j, n_int) == n_int - 1
+        ph = integrator.advance_phase(ph, rotation, end)
         buf = jnp.where(end, buf.at[jnp.mod(cnt, keep)].set(out_pos(s)), buf)
         cnt = cnt + end.astype(jnp.int32)
         dpos = out_pos(ds)[:k]
         d0 = jnp.where(j == j_start, dpos, d0)
         d1 = jnp.where(j == j_end, dpos, d1)
-        return (s, ds, buf, cnt, gap, vmax, d0, d1), None
+        return (s, ds, ph, buf, cnt, gap, vmax, d0, d1), None
 
     def outer(carry, c):
         carry, _ = jax.lax.scan(inner, carry, c * segment + jnp.arange(segment, dtype=jnp.int32))
@@ -331,10 +333,11 @@ def _pathwise_point(base, theta, push, load_N, dt_max, probe, steady_tol, *, to_
         return (s, ds) + carry[2:], jnp.log(norm)
 
     zk = jnp.zeros(k, dtype)
-    init = (s0, ds0, jnp.zeros(keep, dtype), jnp.int32(0), jnp.asarray(jnp.inf, dtype), jnp.zeros((), dtype), zk, zk)
+    init = (s0, ds0, integrator.period_start(dtype), jnp.zeros(keep, dtype), jnp.int32(0), jnp.asarray(jnp.inf, dtype),
+            jnp.zeros((), dtype), zk, zk)
     n_seg = n_steps // segment
     carry, log_growth = jax.lax.scan(outer, init, jnp.arange(n_seg, dtype=jnp.int32))
-    _, _, buf, cnt, gap, vmax, d0, d1 = carry
+    _, _, _, buf, cnt, gap, vmax, d0, d1 = carry
     order = jnp.mod(cnt + jnp.arange(keep), keep)
     rec = integrator.PeriodRecord(buf[order], cnt, gap, vmax)
     f = theta[-1]
