@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -149,12 +150,31 @@ def test_lanes_working_through_a_queue_give_each_run_its_own_record():
 def test_a_queue_runs_only_its_first_n_runs():
     cfg = RunConfig(n_measure=2, accel_periods=4)
     designs = case_designs([Case.of({})] * 4)
-    m, _, plans, _ = engine._prepare(designs, jnp.ones(4), jnp.full(4, 300.0), float("inf"), 0.0, (0.0, 0.0, 0.0),
-                                     start="steady", config=cfg.static_part())
+    m, _, plans, _ = engine._prepare(designs, jnp.ones(4), jnp.full(4, 300.0), np.int32(2), float("inf"), 0.0,
+                                     (0.0, 0.0, 0.0), start="steady", config=cfg.static_part(), chunk=2)
     rec = engine._loop(m, jnp.full(4, 500.0), jnp.full(4, 300.0), plans, np.int32(2), n_keep=2, lanes=2)
     steps = np.asarray(rec.steps)
     assert np.all(steps[:2] > 0) and np.all(steps[2:] == 0)
     assert steps[0] == steps[1]
+
+
+def test_a_queue_derives_only_the_chunks_that_hold_its_runs():
+    # 3 runs in a queue of 8 prepared in chunks of 2: chunks 0 and 1 are derived (and equal the
+    # unchunked derivation), chunks 2 and 3 are not (they repeat chunk 0)
+    cfg = RunConfig(n_measure=2)
+    designs = case_designs([Case.of({"stack_length": 0.8 + 0.1 * i}) for i in range(8)])
+    freqs = jnp.linspace(100.0, 240.0, 8)
+
+    def prep(n_valid, chunk):
+        return engine._prepare(designs, jnp.ones(8), freqs, np.int32(n_valid), float("inf"), 0.0, (0.0, 0.0, 0.0),
+                               start="steady", config=cfg.static_part(), chunk=chunk)
+
+    whole, chunked = prep(8, 8), prep(3, 2)
+    for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(chunked), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        np.testing.assert_array_equal(a[:4], b[:4])
+        np.testing.assert_array_equal(b[4:6], b[:2])
+        np.testing.assert_array_equal(b[6:8], b[:2])
 
 
 # --- the climb over the coarse frequency grid ----------------------------------------------------

@@ -175,15 +175,42 @@ def _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, 
     return jax.vmap(one)(designs, push, freq)
 
 
-@partial(jax.jit, static_argnames=("start", "config"))
-def _costs(designs, push, freq, dt_cap, settle_min, settling, *, start, config):
-    _, crit, plan, _ = _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, config)
-    return plan.least_periods(config.n_measure) * plan.steps_per_period, crit
+def _in_chunks(fn, rows, n_valid, chunk: int):
+    """``fn`` over the leading axis of ``rows`` in chunks of ``chunk`` rows, computing only the chunks
+    that hold one of the first ``n_valid`` rows (the others repeat the first chunk's results).
+
+    A kernel call's queue has a fixed length (one compiled kernel for every call), so a call with
+    few runs is mostly padding: deriving the lumped parameters of the padding cost more than the
+    runs themselves when they are short (2048 designs derived for 256 runs of 13,000 steps).
+    """
+    size = jax.tree_util.tree_leaves(rows)[0].shape[0]
+    if chunk >= size:
+        return fn(rows)
+    k = size // chunk
+    split = jax.tree_util.tree_map(lambda x: x.reshape((k, chunk) + x.shape[1:]), rows)
+    first = fn(jax.tree_util.tree_map(lambda x: x[0], split))
+
+    def one(args):
+        c, part = args
+        return jax.lax.cond(c * chunk < n_valid, fn, lambda _: first, part)
+
+    out = jax.lax.map(one, (jnp.arange(k), split))
+    return jax.tree_util.tree_map(lambda x: x.reshape((size,) + x.shape[2:]), out)
 
 
-@partial(jax.jit, static_argnames=("start", "config"))
-def _prepare(designs, push, freq, dt_cap, settle_min, settling, *, start, config):
-    return _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, config)
+@partial(jax.jit, static_argnames=("start", "config", "chunk"))
+def _costs(designs, push, freq, n_valid, dt_cap, settle_min, settling, *, start, config, chunk):
+    def costs(rows):
+        _, crit, plan, _ = _models_and_plans(*rows, dt_cap, settle_min, settling, start, config)
+        return plan.least_periods(config.n_measure) * plan.steps_per_period, crit
+
+    return _in_chunks(costs, (designs, push, freq), n_valid, chunk)
+
+
+@partial(jax.jit, static_argnames=("start", "config", "chunk"))
+def _prepare(designs, push, freq, n_valid, dt_cap, settle_min, settling, *, start, config, chunk):
+    return _in_chunks(lambda rows: _models_and_plans(*rows, dt_cap, settle_min, settling, start, config),
+                      (designs, push, freq), n_valid, chunk)
 
 
 @partial(jax.jit, static_argnames=("n_keep", "lanes"))
@@ -216,8 +243,9 @@ def _kernel(designs, push, load, freq, n_runs, dt_cap, steady_tol, settle_min, s
     is compiled on its own, with the parameters as inputs: compiled together with their derivation,
     XLA recomputes parts of it inside the loop body, which made every step ~1.6x slower.
     """
-    models, crit, plans, settled = _prepare(designs, push, freq, dt_cap, settle_min, settling, start=start,
-                                            config=config)
+    chunk = load.shape[0] if lanes is None else lanes
+    models, crit, plans, settled = _prepare(designs, push, freq, n_runs, dt_cap, settle_min, settling, start=start,
+                                            config=config, chunk=chunk)
     rec = _loop(models, load, freq, plans, n_runs, n_keep=config.n_measure, lanes=lanes)
     return _post(models, crit, plans, settled, rec, freq, steady_tol, n_measure=config.n_measure)
 
@@ -283,8 +311,9 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     cost, crit = np.empty(n), np.empty(n)
     for start in range(0, n, queue):
         idx = np.minimum(np.arange(start, start + queue), n - 1)
-        c, k = _costs(take(designs, idx), push[idx], freq[idx], dt_cap, config.settle_s, rule, **static)
         m = min(queue, n - start)
+        c, k = _costs(take(designs, idx), push[idx], freq[idx], np.int32(m), dt_cap, config.settle_s, rule,
+                      chunk=queue if lanes is None else lanes, **static)
         cost[start:start + m], crit[start:start + m] = np.asarray(c)[:m], np.asarray(k)[:m]
     if config.dt_s is not None and config.dt_s > crit.min():
         from .simulate import TimeStepTooLarge
