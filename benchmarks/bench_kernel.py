@@ -15,15 +15,17 @@ prototype at 500 N / 135 Hz, and a mixed batch (300..700 N, 100..300 Hz) -- medi
 timed runs, compile apart:
 
 * jaxworm, 1 core: one process pinned to one core (``os.sched_setaffinity``), one jax device, through
-  the public kernel entry (:func:`jaxworm_kernel`);
+  the public kernel entry (:func:`jaxworm_kernel`): the batch's runs in a queue worked through by
+  ``--lanes`` lanes (default the engine's own count, as in every sweep);
 * jaxworm, 2 cores: two such processes on two cores, each its own batch, every timed run started
   together behind a barrier; all their steps over the slower one's time;
 * numba serial, 1 core: the port, one design after another, the thread pinned to one core;
 * numba prange, 2 cores: the port, ``prange`` over the designs of both workers' batches, two threads.
 
 Each numba run does exactly the steps jaxworm reported for the same runs, and the rates count useful
-design-steps (the sum of every run's own step count). jaxworm's kernel today also steps the padding up
-to the longest run of a batch; that work is not counted (it matters only in the mixed batch).
+design-steps (the sum of every run's own step count). jaxworm's lanes also step on, unrecorded, from
+the end of their last run to the end of the batch's longest; that work is not counted (it matters only
+in the mixed batch).
 
 The machine is described in the output (``_machine.describe``, ``uptime`` before and after): other
 processes' load is the largest source of variation, and steps per CPU-second are less sensitive to it.
@@ -62,10 +64,11 @@ def _inputs(scenario: str, batch: int):
     return broadcast_design(jaxworm.PROTOTYPE, batch), np.ones(batch), load, freq
 
 
-def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, batch: int):
+def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, lanes: int):
     """One call of jaxworm's batched kernel; returns every run's step count (numpy, blocks until done).
 
-    The one place this benchmark calls jaxworm's engine: point it at a new kernel entry here.
+    ``lanes`` runs step side by side through the queue of the batch's runs, as in every sweep. The one
+    place this benchmark calls jaxworm's engine: point it at a new kernel entry here.
     """
     import numpy as np
 
@@ -74,7 +77,7 @@ def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, batch: 
 
     # a start from rest, so that the settling time sets the run length (the steady start decides its own)
     cfg = RunConfig(settle_s=settle_s, n_measure=N_MEASURE, start="rest")
-    res = run_points(designs, push, load_N, frequency_Hz, cfg, batch=batch, settling=None)
+    res = run_points(designs, push, load_N, frequency_Hz, cfg, batch=lanes, settling=None)
     return np.asarray(res["n_steps"], np.int64)
 
 
@@ -94,18 +97,18 @@ def _worker(core, commands, results, barrier) -> None:
 
         results.put(("ready", None))
         while (cmd := commands.get()) is not None:
-            scenario, batch, settle_s, repeats, together = cmd
+            scenario, batch, lanes, settle_s, repeats, together = cmd
             args = _inputs(scenario, batch)
             t0 = time.perf_counter()
             # compile, and warm: the settling time is traced, so a run without settling uses the same kernel
-            jaxworm_kernel(*args, 0.0, batch)
+            jaxworm_kernel(*args, 0.0, lanes)
             compile_s = time.perf_counter() - t0
             times, cpus, steps = [], [], None
             for _ in range(repeats):
                 if together:
                     barrier.wait(timeout=600)
                 t0, c0 = time.perf_counter(), time.process_time()
-                steps = jaxworm_kernel(*args, settle_s, batch)
+                steps = jaxworm_kernel(*args, settle_s, lanes)
                 times.append(time.perf_counter() - t0)
                 cpus.append(time.process_time() - c0)
             results.put(("done", {"run_s": times, "cpu_s": cpus, "n_steps": steps.tolist(), "compile_s": compile_s}))
@@ -140,10 +143,10 @@ class JaxwormWorkers:
             raise RuntimeError(f"jaxworm worker {i}: {payload}")
         return payload
 
-    def measure(self, scenario: str, batch: int, settle_s: float, repeats: int, workers: int) -> dict:
+    def measure(self, scenario: str, batch: int, lanes: int, settle_s: float, repeats: int, workers: int) -> dict:
         """Design-steps per second of ``workers`` workers running together (median of ``repeats``)."""
         for i in range(workers):
-            self.commands[i].put((scenario, batch, settle_s, repeats, workers > 1))
+            self.commands[i].put((scenario, batch, lanes, settle_s, repeats, workers > 1))
         out = [self._get(i) for i in range(workers)]
         per_rep = [max(o["run_s"][r] for o in out) for r in range(repeats)]
         k = sorted(range(repeats), key=lambda r: per_rep[r])[repeats // 2]
@@ -246,6 +249,8 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="batch 256, 0.005 s settling (about two minutes)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--batches", default=None, help="comma-separated batch sizes per worker (default 256,2048)")
+    p.add_argument("--lanes", type=int, default=None,
+                   help="jaxworm's lanes (runs stepped side by side) per worker (default: the engine's, as in sweeps)")
     p.add_argument("--settle-s", type=float, default=None, help="settling time per run, s (default 0.02; quick 0.005)")
     p.add_argument("--repeats", type=int, default=5, help="timed runs per variant, median reported (default 5)")
     p.add_argument("--check-steps", type=int, default=3000, help="steps of the agreement check (default 3000)")
@@ -257,6 +262,11 @@ def main(argv=None) -> int:
     except ValueError:
         p.error(f"--batches must be integers, got {args.batches!r}")
     settle_s = args.settle_s if args.settle_s is not None else (0.005 if args.quick else 0.02)
+    from jaxworm.engine.batch import DEFAULT_BATCH
+
+    lanes = DEFAULT_BATCH if args.lanes is None else args.lanes
+    if lanes < 1:
+        p.error("--lanes must be >= 1")
     if min(batches) < 1 or args.repeats < 1 or args.check_steps < 1 or not settle_s >= 0.0 or not args.tolerance > 0:
         p.error("batch sizes, --repeats and --check-steps must be >= 1, --settle-s >= 0, --tolerance > 0")
     try:
@@ -300,7 +310,7 @@ def main(argv=None) -> int:
         for batch in batches:
             for scenario in SCENARIOS:
                 for n_workers in (1, 2):
-                    r = workers.measure(scenario, batch, settle_s, args.repeats, n_workers)
+                    r = workers.measure(scenario, batch, lanes, settle_s, args.repeats, n_workers)
                     r.update(engine="jaxworm", variant=f"{n_workers} pinned process{'es' if n_workers > 1 else ''}",
                              cores=n_workers, batch=batch, scenario=scenario, load=mc.load_now())
                     rows.append(r)
@@ -340,6 +350,7 @@ def main(argv=None) -> int:
         "ratio_per_cpu_s": rate("jaxworm", 2, head, key="steps_per_cpu_s") / rate("numba", 2, head,
                                                                                   key="steps_per_cpu_s"),
         "batch": head,
+        "lanes": lanes,
         "scenario": SCENARIOS[0],
         "settle_s": settle_s,
         "repeats": args.repeats,
@@ -394,7 +405,8 @@ def _write_report(path: Path, summary: dict, table: str, agree: dict, argv) -> N
         f"`uptime` after: `{summary['uptime']['end']}`", "",
         f"Design-steps per second (useful steps: each run's own step count), median of {summary['repeats']} timed "
         f"runs, compile apart; {summary['settle_s']:g} s settling plus {N_MEASURE + 1} periods per run; jaxworm: "
-        "one pinned process per core, each its own batch, started together; numba: serial on one pinned thread, "
+        f"one pinned process per core, each its own batch, run by {summary['lanes']} lanes working through the "
+        "batch's queue of runs (the sweeps' layout), started together; numba: serial on one pinned thread, "
         "`prange` over both workers' runs on two threads. Before anything was timed the port was run beside "
         f"jaxworm's `simulate` over {agree['n_steps']} steps of {agree['designs']} runs (designs, directions, "
         f"loads 0..800 N, 60..210 Hz), serial and `prange`: every state variable agreed to "
