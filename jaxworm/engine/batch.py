@@ -177,7 +177,8 @@ def _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, 
 
 def _in_chunks(fn, rows, n_valid, chunk: int):
     """``fn`` over the leading axis of ``rows`` in chunks of ``chunk`` rows, computing only the chunks
-    that hold one of the first ``n_valid`` rows (the others repeat the first chunk's results).
+    that hold one of the first ``n_valid`` rows (the others repeat the first chunk's results, which is
+    always computed, once).
 
     A kernel call's queue has a fixed length (one compiled kernel for every call), so a call with
     few runs is mostly padding: deriving the lumped parameters of the padding cost more than the
@@ -194,8 +195,9 @@ def _in_chunks(fn, rows, n_valid, chunk: int):
         c, part = args
         return jax.lax.cond(c * chunk < n_valid, fn, lambda _: first, part)
 
-    out = jax.lax.map(one, (jnp.arange(k), split))
-    return jax.tree_util.tree_map(lambda x: x.reshape((size,) + x.shape[2:]), out)
+    rest = jax.lax.map(one, (jnp.arange(1, k), jax.tree_util.tree_map(lambda x: x[1:], split)))
+    return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b.reshape((size - chunk,) + b.shape[2:])]),
+                                  first, rest)
 
 
 @partial(jax.jit, static_argnames=("start", "config", "chunk"))
@@ -236,14 +238,15 @@ def _post(models, crit, plans, settled, rec, freq, steady_tol, *, n_measure):
     return speed, remaining, code, mass, rec.steps, rec.accel_periods, 1.0 / (freq * plans.steps_per_period)
 
 
-def _kernel(designs, push, load, freq, n_runs, dt_cap, steady_tol, settle_min, settling, *, start, config, lanes):
+def _kernel(designs, push, load, freq, n_runs, dt_cap, steady_tol, settle_min, settling, *, start, config, lanes,
+            chunk):
     """A batch of runs: speed, convergence, status, mass and steps of each.
 
     Three compiled parts: the lumped parameters and plans, the time loop, the observables. The loop
     is compiled on its own, with the parameters as inputs: compiled together with their derivation,
-    XLA recomputes parts of it inside the loop body, which made every step ~1.6x slower.
+    XLA recomputes parts of it inside the loop body, which made every step ~1.6x slower. The parameters
+    are derived in chunks of ``chunk`` runs, only where the queue holds runs (:func:`_in_chunks`).
     """
-    chunk = load.shape[0] if lanes is None else lanes
     models, crit, plans, settled = _prepare(designs, push, freq, n_runs, dt_cap, settle_min, settling, start=start,
                                             config=config, chunk=chunk)
     rec = _loop(models, load, freq, plans, n_runs, n_keep=config.n_measure, lanes=lanes)
@@ -301,6 +304,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
         lanes, queue = None, int(math.ceil(batch / n_dev) * n_dev)
     else:  # ``batch`` lanes working through a queue of runs
         lanes, queue = batch, QUEUE_LANES * batch
+    chunk = queue if lanes is None else lanes  # the runs whose parameters are derived together
     keys = ("speed_m_per_s", "steadiness", "status", "mass_kg", "n_steps", "accel_periods", "dt_s")
     out = {k: np.empty(n) for k in keys}
     if n == 0:
@@ -313,7 +317,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
         idx = np.minimum(np.arange(start, start + queue), n - 1)
         m = min(queue, n - start)
         c, k = _costs(take(designs, idx), push[idx], freq[idx], np.int32(m), dt_cap, config.settle_s, rule,
-                      chunk=queue if lanes is None else lanes, **static)
+                      chunk=chunk, **static)
         cost[start:start + m], crit[start:start + m] = np.asarray(c)[:m], np.asarray(k)[:m]
     if config.dt_s is not None and config.dt_s > crit.min():
         from .simulate import TimeStepTooLarge
@@ -330,7 +334,7 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
         args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
         n_runs = queue if lanes is None else sel.size  # sharded lanes run their padding (repeats) too
         res = _kernel(*args, np.int32(n_runs), dt_cap, config.steady_tol, config.settle_s, rule, lanes=lanes,
-                      **static)
+                      chunk=chunk, **static)
         for key, val in zip(keys, res, strict=True):
             out[key][sel] = np.asarray(val)[:sel.size]
         done += sel.size
