@@ -257,3 +257,26 @@ def test_unknown_search_is_refused():
 def test_a_peak_search_over_no_points_returns_empty_columns():
     res = engine.peak_over_frequency(jaxworm.broadcast_design(jaxworm.PROTOTYPE, 0), np.ones(0), np.ones(0))
     assert res["status"].shape == (0,) and res["speed_m_per_s"].shape == (0,)
+
+
+def test_run_points_derives_every_run_once(monkeypatch, prototype):
+    """Parameters and plans are derived once per run, in blocks of the queue, and reused by the kernel."""
+    from jaxworm.engine import batch as eb
+    from jaxworm.engine.simulate import RunConfig, broadcast_design
+
+    calls = []
+    real = eb._prepare
+
+    def counted(designs, *a, **k):
+        calls.append(int(a[2]))  # the rows of the block that hold runs
+        return real(designs, *a, **k)
+
+    monkeypatch.setattr(eb, "_prepare", counted)
+    n, lanes = 5, 2
+    cfg = RunConfig(settle_s=0.01, n_measure=2, start="rest")
+    freq = np.array([300.0, 150.0, 250.0, 200.0, 350.0])
+    res = eb.run_points(broadcast_design(prototype, n), np.ones(n), np.full(n, 300.0), freq, cfg, batch=lanes)
+    queue = eb.QUEUE_LANES * lanes
+    assert calls == [min(queue, n - s) for s in range(0, n, queue)]
+    alone = eb.run_points(broadcast_design(prototype, 1), [1.0], [300.0], freq[2:3], cfg, batch=lanes)
+    assert res["speed_m_per_s"][2] == alone["speed_m_per_s"][0]

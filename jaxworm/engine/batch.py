@@ -115,6 +115,14 @@ def settle_time(tau, settle_min, settling):
     return settle, settle >= flag_taus * tau
 
 
+def settle_times(tau, settle_min, settling):
+    """:func:`settle_time` of host arrays in one compiled call (op by op, a first call took 0.1 s)."""
+    return _settle_times(jnp.asarray(tau), settle_min, _settling_tuple(settling))
+
+
+_settle_times = jax.jit(settle_time)
+
+
 @jax.jit
 def design_costs(designs, push):
     """Critical time step (s) and rotor-coupler time constant (s) of every design in a batch."""
@@ -201,16 +209,8 @@ def _in_chunks(fn, rows, n_valid, chunk: int):
 
 
 @partial(jax.jit, static_argnames=("start", "config", "chunk"))
-def _costs(designs, push, freq, n_valid, dt_cap, settle_min, settling, *, start, config, chunk):
-    def costs(rows):
-        _, crit, plan, _ = _models_and_plans(*rows, dt_cap, settle_min, settling, start, config)
-        return plan.least_periods(config.n_measure) * plan.steps_per_period, crit
-
-    return _in_chunks(costs, (designs, push, freq), n_valid, chunk)
-
-
-@partial(jax.jit, static_argnames=("start", "config", "chunk"))
 def _prepare(designs, push, freq, n_valid, dt_cap, settle_min, settling, *, start, config, chunk):
+    """Lumped parameters, critical step, plan and settling of every run of a block (see :func:`_in_chunks`)."""
     return _in_chunks(lambda rows: _models_and_plans(*rows, dt_cap, settle_min, settling, start, config),
                       (designs, push, freq), n_valid, chunk)
 
@@ -238,24 +238,21 @@ def _post(models, crit, plans, settled, rec, freq, steady_tol, *, n_measure):
     return speed, remaining, code, mass, rec.steps, rec.accel_periods, 1.0 / (freq * plans.steps_per_period)
 
 
-def _kernel(designs, push, load, freq, n_runs, dt_cap, steady_tol, settle_min, settling, *, start, config, lanes,
-            chunk):
-    """A batch of runs: speed, convergence, status, mass and steps of each.
+def _kernel(models, crit, plans, settled, load, freq, n_runs, steady_tol, *, n_measure, lanes):
+    """A queue of runs whose parameters and plans are derived (:func:`_prepare`): speed, convergence,
+    status, mass and steps of each.
 
-    Three compiled parts: the lumped parameters and plans, the time loop, the observables. The loop
-    is compiled on its own, with the parameters as inputs: compiled together with their derivation,
-    XLA recomputes parts of it inside the loop body, which made every step ~1.6x slower. The parameters
-    are derived in chunks of ``chunk`` runs, only where the queue holds runs (:func:`_in_chunks`).
+    The time loop is compiled on its own, with the parameters as inputs: compiled together with
+    their derivation, XLA recomputes parts of it inside the loop body, which made every step ~1.6x
+    slower.
     """
-    models, crit, plans, settled = _prepare(designs, push, freq, n_runs, dt_cap, settle_min, settling, start=start,
-                                            config=config, chunk=chunk)
-    rec = _loop(models, load, freq, plans, n_runs, n_keep=config.n_measure, lanes=lanes)
-    return _post(models, crit, plans, settled, rec, freq, steady_tol, n_measure=config.n_measure)
+    rec = _loop(models, load, freq, plans, n_runs, n_keep=n_measure, lanes=lanes)
+    return _post(models, crit, plans, settled, rec, freq, steady_tol, n_measure=n_measure)
 
 
 def compiled_variants() -> int:
     """How many compiled variants of the engine's parts exist (a check that runs do not recompile)."""
-    return sum(f._cache_size() for f in (_costs, _prepare, _loop, _post))
+    return sum(f._cache_size() for f in (_prepare, _loop, _post))
 
 
 def _check_points(load, freq, push):
@@ -310,31 +307,36 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     if n == 0:
         return _finish(out, load)
 
-    # cost of every run, then runs in order of cost, longest first: a lane that finishes takes the
-    # next, so the runs left for the end (when lanes fall idle) are the shortest
-    cost, crit = np.empty(n), np.empty(n)
+    # every run's parameters and plan, derived once (the lumped parameters' contact law takes ~60 us a
+    # design: a call of short runs spent a tenth of its time deriving them when it did so twice), in
+    # blocks of the queue's length (one compiled derivation); then the runs in order of cost, longest
+    # first: a lane that finishes takes the next, so the runs left for the end (when lanes fall idle)
+    # are the shortest
+    blocks = []
     for start in range(0, n, queue):
         idx = np.minimum(np.arange(start, start + queue), n - 1)
         m = min(queue, n - start)
-        c, k = _costs(take(designs, idx), push[idx], freq[idx], np.int32(m), dt_cap, config.settle_s, rule,
-                      chunk=chunk, **static)
-        cost[start:start + m], crit[start:start + m] = np.asarray(c)[:m], np.asarray(k)[:m]
+        derived = _prepare(take(designs, idx), push[idx], freq[idx], np.int32(m), dt_cap, config.settle_s, rule,
+                           chunk=chunk, **static)
+        blocks.append(take(derived, np.arange(m)))
+    models, crit, plans, settled = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *blocks)
     if config.dt_s is not None and config.dt_s > crit.min():
         from .simulate import TimeStepTooLarge
 
         raise TimeStepTooLarge(
             f"time step {config.dt_s:.3g} s exceeds the stability limit {crit.min():.3g} s of the stiffest "
             f"mode; use --dt {integrator.SAFETY * crit.min():.2g} or smaller")
+    cost = np.asarray(plans.least_periods(config.n_measure)) * np.asarray(plans.steps_per_period)
     order = np.argsort(-cost, kind="stable")
     done = 0
     for start in range(0, n, queue):
         sel = order[start:start + queue]
         idx = np.concatenate([sel, np.full(queue - sel.size, sel[-1])])  # one shape; the padding is not run
-        args = (take(designs, idx), push[idx], load[idx], freq[idx])
+        args = (take((models, crit, plans, settled), idx), load[idx], freq[idx])
         args = jax.device_put(args, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray, args)
         n_runs = queue if lanes is None else sel.size  # sharded lanes run their padding (repeats) too
-        res = _kernel(*args, np.int32(n_runs), dt_cap, config.steady_tol, config.settle_s, rule, lanes=lanes,
-                      chunk=chunk, **static)
+        res = _kernel(*args[0], args[1], args[2], np.int32(n_runs), config.steady_tol, n_measure=config.n_measure,
+                      lanes=lanes)
         for key, val in zip(keys, res, strict=True):
             out[key][sel] = np.asarray(val)[:sel.size]
         done += sel.size

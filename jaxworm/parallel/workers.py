@@ -178,6 +178,10 @@ class ChunkPlan:
             raise IndexError(f"chunk {i} is not in this plan")
         return np.concatenate([idx, np.full(self.chunk_points - idx.size, idx[-1])])
 
+    def chunk_size(self, i: int) -> int:
+        """Points of chunk ``i`` before its padding."""
+        return int(np.unique(self.points(i)).size)
+
     def only(self, i: int) -> ChunkPlan:
         """The plan of chunk ``i`` alone (same fingerprint, same result for chunk ``i``)."""
         idx = np.unique(self.points(i))
@@ -234,9 +238,13 @@ def compute_chunk(plan: ChunkPlan, i: int, store=None) -> ChunkOutcome:
         except Exception:  # absent, damaged or from another run: compute it
             pass
     designs, push, load = plan.chunk_inputs(i)
-    res = batch.peak_over_frequency(designs, push, load, plan.grid_Hz, RunConfig(**plan.config),
+    # the padding of a short last chunk repeats its last point: that point's result, not run again
+    real = plan.chunk_size(i)
+    designs = batch.take(designs, np.arange(real))
+    res = batch.peak_over_frequency(designs, push[:real], load[:real], plan.grid_Hz, RunConfig(**plan.config),
                                     refine_points=plan.refine_points, batch=plan.batch, settling=plan.settling)
-    res = {k: np.asarray(res[k]) for k in CHUNK_COLUMNS}
+    pad = np.minimum(np.arange(plan.chunk_points), real - 1)
+    res = {k: np.asarray(res[k])[pad] for k in CHUNK_COLUMNS}
     if chunk_store is not None:
         chunk_store.save(i, res)
     return ChunkOutcome(i, res, time.perf_counter() - t0, True, who)
@@ -420,6 +428,14 @@ class WorkerPool:
         finally:
             for fut in pending:
                 fut.cancel()
+
+    def map_local(self, fn, items) -> list:
+        """``fn`` of every item (picklable, as ``fn`` is), spread over the workers; results in order.
+
+        For work beside the sweep that a few processes finish sooner than one, such as a study's
+        figures (their processes already run; a new pool would import everything again).
+        """
+        return list(self._ex.map(fn, items))
 
     def close(self) -> None:
         """Stop the workers now (chunks in flight are abandoned; finished ones are in the store)."""
