@@ -143,6 +143,45 @@ def test_a_finished_chunk_is_not_computed_again(tmp_path, reference, monkeypatch
         assert np.array_equal(a[2], b[2])
 
 
+def test_a_short_chunk_runs_its_points_once(monkeypatch):
+    """The padding of a short last chunk repeats its last point's result; it is not simulated."""
+    cases = sw.one_factor_cases("stack_length", [0.9, 1.0, 1.1])
+    rec = Recorder(compute=False)
+    with pytest.raises(LookupError):
+        sweep(cases, executor=rec, chunk_points=2)
+    plan = rec.plans[0]
+    assert plan.n_chunks == 2 and plan.chunk_size(1) == 1 and plan.points(1).size == 2
+    seen = []
+    real = engine_batch.peak_over_frequency
+
+    def counted(designs, push, load, *a, **k):
+        seen.append(np.asarray(load).size)
+        return real(designs, push, load, *a, **k)
+
+    monkeypatch.setattr(engine_batch, "peak_over_frequency", counted)
+    last = wk.compute_chunk(plan, 1)
+    assert seen == [1]
+    assert all(v.shape == (2,) for v in last.result.values())
+    for k, v in last.result.items():
+        assert np.array_equal(v[0], v[1], equal_nan=True), k
+    whole = wk.compute_chunk(plan, 0)
+    assert seen == [1, 2] and whole.result["steps"].shape == (2,)
+
+
+def _pid(_):
+    return os.getpid()
+
+
+def test_executors_map_local_in_order_and_the_pool_in_its_workers():
+    items = list(range(6))
+    assert ex.SerialExecutor().map_local(lambda x: x * x, items) == [x * x for x in items]
+    with wk.WorkerPool(2) as pool:
+        pids = pool.map_local(_pid, items)
+        assert pool.map_local(abs, [-3, 2, -1]) == [3, 2, 1]
+        workers = set(pool.wait_ready())
+    assert set(pids) <= workers and os.getpid() not in pids
+
+
 # --- the local pool --------------------------------------------------------------------------------
 
 def _kill_when_computing(pool, store, killed, deadline_s=240.0):

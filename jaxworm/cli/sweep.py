@@ -9,6 +9,7 @@ chunks on disk and resume from them when run again with the same arguments.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import sys
@@ -232,6 +233,12 @@ def _figure(plot, data, path, **kw):
     return outputs.write_with(path, lambda tmp: plot(data, tmp, **kw))
 
 
+def _figure_job(job):
+    """:func:`_figure` of one ``(plot, data, path, keywords)``: a task a worker process can take."""
+    plot, data, path, kw = job
+    return _figure(plot, data, path, **kw)
+
+
 def _report(res, wall, out) -> None:
     info = res.info
     rate = info["simulated_steps"] / info["compute_s"] if info["compute_s"] > 0 else float("nan")
@@ -242,9 +249,6 @@ def _report(res, wall, out) -> None:
 
 
 def cmd_study(args) -> int:
-    from jaxworm.io import outputs
-    from jaxworm.io import store as st
-    from jaxworm.plots.sweep import study_grid, sweep_figure
     from jaxworm.studies import budget
     from jaxworm.studies import sweep as sw
     from jaxworm.studies.sweep_spec import paper_specs
@@ -261,7 +265,33 @@ def cmd_study(args) -> int:
         groups.setdefault(settings, []).append(spec)
     plans = [dataclasses.replace(settings, cases=tuple(c for spec in members for c in spec.cases()))
              for settings, members in groups.items()]
-    check_budget(args, budget.combine("study", *(plan.budget("study") for plan in plans)))
+    # the workers start first: they import jax and load their kernels while the budget is checked and
+    # the points are laid out here (~2 s each, side by side)
+    with _workers_for(args, plans[0]) as pool:
+        check_budget(args, budget.combine("study", *(plan.budget("study") for plan in plans)))
+        return _run_study(args, specs, plans, groups, out, pool, t0)
+
+
+@contextlib.contextmanager
+def _workers_for(args, plan):
+    """The executor that ``args`` ask for, started for ``plan``'s kernel, closed on leaving."""
+    from jaxworm.parallel.executors import make_executor
+
+    warm = (plan.config.n_measure, plan.batch, plan.push)
+    pool, owned = make_executor(_executor(args), worker_count(args), warm=warm)
+    try:
+        yield pool
+    finally:
+        if owned:
+            pool.close()
+
+
+def _run_study(args, specs, plans, groups, out, pool, t0) -> int:
+    from jaxworm.io import outputs
+    from jaxworm.io import store as st
+    from jaxworm.plots.sweep import study_grid, sweep_figure
+    from jaxworm.studies import sweep as sw
+
     names = [f"{spec.name}.csv" for spec in specs]
     if not args.no_plot:
         names += [f"{spec.name}.png" for spec in specs] + ["study.png"]
@@ -275,7 +305,7 @@ def cmd_study(args) -> int:
             stores.append(store)
             if args.fresh:
                 sw.ChunkStore.discard(store)
-            res = sw.run_plan(plan, workers=worker_count(args), store=store, executor=_executor(args), keep_store=True,
+            res = sw.run_plan(plan, store=store, executor=pool, keep_store=True,
                               progress=Progress(f"study ({len(members)} figures)"))
             total_steps += res.info["simulated_steps"]
             compute_s += res.info["compute_s"]
@@ -292,10 +322,11 @@ def cmd_study(args) -> int:
             for spec in specs:
                 write_csv(tables[spec.name], out / f"{spec.name}.csv")
             frames = {name: _frame(rows) for name, rows in tables.items()}
-            if not args.no_plot:
-                for spec in specs:
-                    _figure(sweep_figure, frames[spec.name], out / f"{spec.name}.png", title=spec.title)
-                _figure(study_grid, frames, out / "study.png", titles=titles)
+            if not args.no_plot:  # drawn side by side in the workers, the largest first
+                jobs = [(study_grid, frames, out / "study.png", {"titles": titles})]
+                jobs += [(sweep_figure, frames[spec.name], out / f"{spec.name}.png", {"title": spec.title})
+                         for spec in specs]
+                pool.map_local(_figure_job, jobs)
         for store in stores:
             sw.ChunkStore.discard(store)
     wall = time.perf_counter() - t0

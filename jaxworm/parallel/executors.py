@@ -62,6 +62,10 @@ class SerialExecutor:
     def run(self, plan: ChunkPlan, todo, store=None):
         return run_serial(plan, todo, store)
 
+    def map_local(self, fn, items) -> list:
+        """``fn`` of every item, here, in order."""
+        return [fn(x) for x in items]
+
     def close(self) -> None:
         pass
 
@@ -174,6 +178,11 @@ class DaskExecutor:
                 yield out
         finally:
             self.client.cancel([f for f in futures if not f.done()])
+
+    def map_local(self, fn, items) -> list:
+        """``fn`` of every item in this process, in order (what this machine writes, such as figures,
+        is not sent to the cluster's workers)."""
+        return [fn(x) for x in items]
 
     def close(self) -> None:
         if self._own_client:

@@ -317,7 +317,7 @@ def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_po
         detail = (f"at most {fixed + config.accel_periods} periods of a steady start at {freqs[worst[1]]:g} Hz "
                   f"with dt {dt[worst[0]]:.3g} s")
     else:
-        settle = np.asarray(engine.settle_time(jnp.asarray(tau), config.settle_s, settling)[0], float)
+        settle = np.asarray(engine.settle_times(tau, config.settle_s, settling)[0], float)
         per_run = longest = run_steps(freqs[None, :], dt[:, None], settle_s=settle[:, None], periods=config.n_measure)
         worst = np.unravel_index(np.argmax(per_run), per_run.shape)
         detail = (f"{settle[worst[0]]:.3g} s settling and {config.n_measure} periods at {freqs[worst[1]]:g} Hz "

@@ -59,7 +59,14 @@ import numpy as np
 import optax
 
 from jaxworm.engine import observables
-from jaxworm.engine.batch import Settling, coupler_time_constant, design_costs, peak_over_frequency, settle_time, usable
+from jaxworm.engine.batch import (
+    Settling,
+    coupler_time_constant,
+    design_costs,
+    peak_over_frequency,
+    settle_times,
+    usable,
+)
 from jaxworm.engine.simulate import RunConfig, choose_time_step
 from jaxworm.physics import factors as fct
 from jaxworm.physics.design import Design
@@ -526,7 +533,7 @@ def verify(points: list[dict], problem: Problem, *, base: Design | None = None, 
     settling = VERIFY_SETTLING if problem.settle_taus > 0 else None
     res = peak_over_frequency(batch, w, np.array(load), grid, problem.config, refine_points=4, settling=settling)
     _, tau = design_costs(batch, jnp.asarray(w))
-    settle_s = np.asarray(settle_time(tau, problem.config.settle_s, settling)[0])
+    settle_s = np.asarray(settle_times(tau, problem.config.settle_s, settling)[0])
     out = []
     for i, pt in enumerate(points):
         j = i * len(loads)

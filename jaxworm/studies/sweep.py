@@ -498,7 +498,7 @@ class _Layout:
             c, tau = (np.asarray(x) for x in engine.design_costs(engine.take(designs, feas),
                                                                  np.full(feas.size, plan.push)))
             crit[feas] = c
-            settle = np.asarray(engine.settle_time(jnp.asarray(tau), plan.config.settle_s, plan.settling)[0])
+            settle = np.asarray(engine.settle_times(tau, plan.config.settle_s, plan.settling)[0])
             grid = plan.grid_Hz
             cost[feas] = (settle + (plan.config.n_measure + 1.0) / grid[len(grid) // 2]) / c
         key = -np.round(cost[point_design] / max(cost.max(initial=0.0), 1e-300), 3)
