@@ -150,8 +150,9 @@ def test_lanes_working_through_a_queue_give_each_run_its_own_record():
 def test_a_queue_runs_only_its_first_n_runs():
     cfg = RunConfig(n_measure=2, accel_periods=4)
     designs = case_designs([Case.of({})] * 4)
-    m, _, plans, _ = engine._prepare(designs, jnp.ones(4), jnp.full(4, 300.0), np.int32(2), float("inf"), 0.0,
-                                     (0.0, 0.0, 0.0), start="steady", config=cfg.static_part(), chunk=2)
+    m, crit = engine._derive(designs, jnp.ones(4), np.int32(2), chunk=2)
+    plans, _ = engine._plan_block(m, crit, jnp.full(4, 300.0), float("inf"), 0.0, (0.0, 0.0, 0.0), start="steady",
+                                  config=cfg.static_part())
     rec = engine._loop(m, jnp.full(4, 500.0), jnp.full(4, 300.0), plans, np.int32(2), n_keep=2, lanes=2)
     steps = np.asarray(rec.steps)
     assert np.all(steps[:2] > 0) and np.all(steps[2:] == 0)
@@ -159,15 +160,12 @@ def test_a_queue_runs_only_its_first_n_runs():
 
 
 def test_a_queue_derives_only_the_chunks_that_hold_its_runs():
-    # 3 runs in a queue of 8 prepared in chunks of 2: chunks 0 and 1 are derived (and equal the
+    # 3 designs in a queue of 8 derived in chunks of 2: chunks 0 and 1 are derived (and equal the
     # unchunked derivation), chunks 2 and 3 are not (they repeat chunk 0)
-    cfg = RunConfig(n_measure=2)
     designs = case_designs([Case.of({"stack_length": 0.8 + 0.1 * i}) for i in range(8)])
-    freqs = jnp.linspace(100.0, 240.0, 8)
 
     def prep(n_valid, chunk):
-        return engine._prepare(designs, jnp.ones(8), freqs, np.int32(n_valid), float("inf"), 0.0, (0.0, 0.0, 0.0),
-                               start="steady", config=cfg.static_part(), chunk=chunk)
+        return engine._derive(designs, jnp.ones(8), np.int32(n_valid), chunk=chunk)
 
     whole, chunked = prep(8, 8), prep(3, 2)
     for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(chunked), strict=True):
@@ -259,24 +257,29 @@ def test_a_peak_search_over_no_points_returns_empty_columns():
     assert res["status"].shape == (0,) and res["speed_m_per_s"].shape == (0,)
 
 
-def test_run_points_derives_every_run_once(monkeypatch, prototype):
-    """Parameters and plans are derived once per run, in blocks of the queue, and reused by the kernel."""
+def test_run_points_derives_every_distinct_design_once(monkeypatch, prototype):
+    """The lumped parameters of a design are derived once per call, however many runs it has."""
     from jaxworm.engine import batch as eb
     from jaxworm.engine.simulate import RunConfig, broadcast_design
 
     calls = []
-    real = eb._prepare
+    real = eb._derive
 
-    def counted(designs, *a, **k):
-        calls.append(int(a[2]))  # the rows of the block that hold runs
-        return real(designs, *a, **k)
+    def counted(designs, push, n_valid, **k):
+        calls.append(int(n_valid))  # the rows of the block that hold designs
+        return real(designs, push, n_valid, **k)
 
-    monkeypatch.setattr(eb, "_prepare", counted)
-    n, lanes = 5, 2
+    monkeypatch.setattr(eb, "_derive", counted)
+    lanes = 2
     cfg = RunConfig(settle_s=0.01, n_measure=2, start="rest")
+    longer = case_designs([Case.of({"stack_length": 1.1})])
+    designs = jax.tree_util.tree_map(lambda a, b: np.concatenate([np.broadcast_to(a, (4,)), b]),
+                                     broadcast_design(prototype, 4), longer)
     freq = np.array([300.0, 150.0, 250.0, 200.0, 350.0])
-    res = eb.run_points(broadcast_design(prototype, n), np.ones(n), np.full(n, 300.0), freq, cfg, batch=lanes)
-    queue = eb.QUEUE_LANES * lanes
-    assert calls == [min(queue, n - s) for s in range(0, n, queue)]
-    alone = eb.run_points(broadcast_design(prototype, 1), [1.0], [300.0], freq[2:3], cfg, batch=lanes)
-    assert res["speed_m_per_s"][2] == alone["speed_m_per_s"][0]
+    push = np.array([1.0, 1.0, 0.0, 1.0, 1.0])  # the same design pulling is another derivation
+    res = eb.run_points(designs, push, np.full(5, 300.0), freq, cfg, batch=lanes)
+    assert calls == [3]
+    for i in (2, 4):
+        alone = eb.run_points(eb.take(designs, [i]), push[i:i + 1], [300.0], freq[i:i + 1], cfg, batch=lanes)
+        assert res["speed_m_per_s"][i] == alone["speed_m_per_s"][0]
+        assert res["n_steps"][i] == alone["n_steps"][0]

@@ -172,15 +172,22 @@ def _settling_tuple(settling):
     return tuple(settling)
 
 
-def _models_and_plans(designs, push, freq, dt_cap, settle_min, settling, start, config):
-    def one(d, w, f):
+def _models(designs, push):
+    """Lumped parameters and critical time step of every design of a batch."""
+    def one(d, w):
         m = derive(d, w)
-        crit = integrator.critical_time_step(m)
-        dt_max = jnp.where(jnp.isfinite(dt_cap), dt_cap, integrator.SAFETY * crit)
-        plan, settled = plan_run(m, f, dt_max, start, config, settle_min, settling)
-        return m, crit, plan, settled
+        return m, integrator.critical_time_step(m)
 
-    return jax.vmap(one)(designs, push, freq)
+    return jax.vmap(one)(designs, push)
+
+
+def _plans(models, crit, freq, dt_cap, settle_min, settling, start, config):
+    """Plan and settling of every run (models, critical steps and frequencies of the runs)."""
+    def one(m, crit, f):
+        dt_max = jnp.where(jnp.isfinite(dt_cap), dt_cap, integrator.SAFETY * crit)
+        return plan_run(m, f, dt_max, start, config, settle_min, settling)
+
+    return jax.vmap(one)(models, crit, freq)
 
 
 def _in_chunks(fn, rows, n_valid, chunk: int):
@@ -208,11 +215,24 @@ def _in_chunks(fn, rows, n_valid, chunk: int):
                                   first, rest)
 
 
-@partial(jax.jit, static_argnames=("start", "config", "chunk"))
-def _prepare(designs, push, freq, n_valid, dt_cap, settle_min, settling, *, start, config, chunk):
-    """Lumped parameters, critical step, plan and settling of every run of a block (see :func:`_in_chunks`)."""
-    return _in_chunks(lambda rows: _models_and_plans(*rows, dt_cap, settle_min, settling, start, config),
-                      (designs, push, freq), n_valid, chunk)
+@partial(jax.jit, static_argnames=("chunk",))
+def _derive(designs, push, n_valid, *, chunk):
+    """Lumped parameters and critical step of a block of designs (see :func:`_in_chunks`)."""
+    return _in_chunks(lambda rows: _models(*rows), (designs, push), n_valid, chunk)
+
+
+@partial(jax.jit, static_argnames=("start", "config"))
+def _plan_block(models, crit, freq, dt_cap, settle_min, settling, *, start, config):
+    return _plans(models, crit, freq, dt_cap, settle_min, settling, start, config)
+
+
+def _unique_rows(designs, push) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the distinct (design, direction) rows (bit for bit) and each row's distinct row."""
+    cols = [np.asarray(x, float).reshape(-1) for x in jax.tree_util.tree_leaves(designs)] + [np.asarray(push, float)]
+    rows = np.ascontiguousarray(np.stack(cols, axis=1))
+    keys = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).reshape(-1)
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
 
 
 @partial(jax.jit, static_argnames=("n_keep", "lanes"))
@@ -239,8 +259,8 @@ def _post(models, crit, plans, settled, rec, freq, steady_tol, *, n_measure):
 
 
 def _kernel(models, crit, plans, settled, load, freq, n_runs, steady_tol, *, n_measure, lanes):
-    """A queue of runs whose parameters and plans are derived (:func:`_prepare`): speed, convergence,
-    status, mass and steps of each.
+    """A queue of runs whose parameters and plans are derived (:func:`_derive`, :func:`_plan_block`):
+    speed, convergence, status, mass and steps of each.
 
     The time loop is compiled on its own, with the parameters as inputs: compiled together with
     their derivation, XLA recomputes parts of it inside the loop body, which made every step ~1.6x
@@ -252,7 +272,7 @@ def _kernel(models, crit, plans, settled, load, freq, n_runs, steady_tol, *, n_m
 
 def compiled_variants() -> int:
     """How many compiled variants of the engine's parts exist (a check that runs do not recompile)."""
-    return sum(f._cache_size() for f in (_prepare, _loop, _post))
+    return sum(f._cache_size() for f in (_derive, _plan_block, _loop, _post))
 
 
 def _check_points(load, freq, push):
@@ -307,19 +327,22 @@ def run_points(designs: Design, push, load_N, frequency_Hz, config=None, *, sett
     if n == 0:
         return _finish(out, load)
 
-    # every run's parameters and plan, derived once (the lumped parameters' contact law takes ~60 us a
-    # design: a call of short runs spent a tenth of its time deriving them when it did so twice), in
-    # blocks of the queue's length (one compiled derivation); then the runs in order of cost, longest
-    # first: a lane that finishes takes the next, so the runs left for the end (when lanes fall idle)
-    # are the shortest
+    # the lumped parameters of every distinct design, derived once (its contact law takes ~60 us: a call
+    # of short runs spent a tenth of its time deriving them when each run did, twice), in blocks of the
+    # queue's length (one compiled derivation); then every run's plan
+    first, inverse = _unique_rows(designs, push)
+    blocks = []
+    for start in range(0, first.size, queue):
+        idx = first[np.minimum(np.arange(start, start + queue), first.size - 1)]
+        m = min(queue, first.size - start)
+        blocks.append(take(_derive(take(designs, idx), push[idx], np.int32(m), chunk=chunk), np.arange(m)))
+    models, crit = take(jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *blocks), inverse)
     blocks = []
     for start in range(0, n, queue):
         idx = np.minimum(np.arange(start, start + queue), n - 1)
-        m = min(queue, n - start)
-        derived = _prepare(take(designs, idx), push[idx], freq[idx], np.int32(m), dt_cap, config.settle_s, rule,
-                           chunk=chunk, **static)
-        blocks.append(take(derived, np.arange(m)))
-    models, crit, plans, settled = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *blocks)
+        planned = _plan_block(take(models, idx), crit[idx], freq[idx], dt_cap, config.settle_s, rule, **static)
+        blocks.append(take(planned, np.arange(min(queue, n - start))))
+    plans, settled = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *blocks)
     if config.dt_s is not None and config.dt_s > crit.min():
         from .simulate import TimeStepTooLarge
 
