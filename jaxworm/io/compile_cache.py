@@ -27,8 +27,10 @@ from pathlib import Path
 #: Environment variable naming the cache folder (``off``, ``0`` or ``none``: no cache).
 ENV_DIR = "JAXWORM_CACHE_DIR"
 _OFF = {"off", "0", "none", "false", "no"}
-#: Programs that compile faster than this (s) are not stored: loading them would not be quicker.
-MIN_COMPILE_S = 0.5
+#: Programs that compile faster than this (s) are not stored. Every program is: loading a small one
+#: (a few ms) still beats compiling it (~30 ms), and a worker's start compiled eleven small programs
+#: besides its time loop (its warm-up took 2.3 s with them stored, 2.85 s without).
+MIN_COMPILE_S = 0.0
 
 
 def cache_dir() -> Path | None:
