@@ -8,7 +8,8 @@ compiles, all nine figures, CSVs and figures), timed end to end. The baseline is
 (settled for five rotor-coupler time constants, 0.4..0.8 s); the default is the steady start
 (:mod:`jaxworm.engine.batch`). Both use the engine's one peak search and compile every kernel (the
 command line's on-disk cache of compiled kernels off). A third row is the steady start again with
-that cache filled by a run before it, as a user's second study finds it.
+that cache filled by a run before it, as a user's second study finds it: ``--repeats`` runs (default
+3), the median reported with every run's time.
 Kernel throughput (design-steps per second against a numba port) is ``benchmarks/bench_kernel.py``.
 
 The machine is described in the output with the load average before and after each variant: on a
@@ -63,6 +64,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--out", default=str(mc.RESULTS / "study.md"), help="markdown report ('-': none)")
+    p.add_argument("--repeats", type=int, default=3, help="runs with the kernels cached (median reported)")
     args = p.parse_args(argv)
     info = mc.describe()
     rows = []
@@ -72,9 +74,16 @@ def main(argv=None) -> int:
             if cache != "off":  # fill the cache first: a user's first run
                 with tempfile.TemporaryDirectory(prefix="jaxworm-study-") as tmp:
                     study(Path(tmp), extra, cache)
-            with tempfile.TemporaryDirectory(prefix="jaxworm-study-") as tmp:
-                r = study(Path(tmp), extra, cache)
-            r["variant"] = name
+            runs = []
+            for _ in range(1 if cache == "off" else max(1, args.repeats)):
+                with tempfile.TemporaryDirectory(prefix="jaxworm-study-") as tmp:
+                    runs.append(study(Path(tmp), extra, cache))
+            walls = sorted(x["wall_s"] for x in runs)
+            r = min(runs, key=lambda x: abs(x["wall_s"] - walls[len(walls) // 2]))  # the median run
+            each = [x["wall_s"] for x in runs]
+            r = dict(r, load_start=runs[0]["load_start"], load_end=runs[-1]["load_end"], walls=each)
+            shown = ", ".join(f"{w:.1f}" for w in each)
+            r["variant"] = name if len(runs) == 1 else f"{name} (median of {len(runs)}: {shown} s)"
             rows.append(r)
             if not args.json:
                 print(f"{name}: {r['wall_s']:.1f} s wall, {r['simulated_steps']:.3g} simulated steps, "
