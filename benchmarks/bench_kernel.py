@@ -49,13 +49,22 @@ SCENARIOS = ("prototype 500 N / 135 Hz", "mixed 300..700 N, 100..300 Hz")
 N_MEASURE = 2  # periods measured after settling, as benchmarks/bench_study.py
 
 
-def _inputs(scenario: str, batch: int):
-    """``(designs, push, load_N, frequency_Hz)`` of one benchmark batch (the prototype, pushing)."""
+def _inputs(scenario, batch: int):
+    """``(designs, push, load_N, frequency_Hz)`` of one benchmark batch of the prototype: a scenario of
+    :data:`SCENARIOS` (pushing), or a tuple of operating points ``(direction, load N, frequency Hz)``
+    repeated to ``batch`` runs."""
     import numpy as np
 
     import jaxworm
     from jaxworm.engine.simulate import broadcast_design
+    from jaxworm.physics.model import direction_weight
 
+    if not isinstance(scenario, str):
+        idx = np.arange(batch) % len(scenario)
+        push = np.array([direction_weight(scenario[i][0]) for i in idx])
+        load = np.array([float(scenario[i][1]) for i in idx])
+        freq = np.array([float(scenario[i][2]) for i in idx])
+        return broadcast_design(jaxworm.PROTOTYPE, batch), push, load, freq
     if scenario == SCENARIOS[0]:
         load, freq = np.full(batch, 500.0), np.full(batch, 135.0)
     else:
@@ -64,8 +73,8 @@ def _inputs(scenario: str, batch: int):
     return broadcast_design(jaxworm.PROTOTYPE, batch), np.ones(batch), load, freq
 
 
-def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, lanes: int):
-    """One call of jaxworm's batched kernel; returns every run's step count (numpy, blocks until done).
+def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, lanes: int, n_measure: int = N_MEASURE):
+    """One call of jaxworm's batched kernel; every run's step count, step (s) and speed (numpy, blocks until done).
 
     ``lanes`` runs step side by side through the queue of the batch's runs, as in every sweep. The one
     place this benchmark calls jaxworm's engine: point it at a new kernel entry here.
@@ -76,9 +85,9 @@ def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, lanes: 
     from jaxworm.engine.simulate import RunConfig
 
     # a start from rest, so that the settling time sets the run length (the steady start decides its own)
-    cfg = RunConfig(settle_s=settle_s, n_measure=N_MEASURE, start="rest")
+    cfg = RunConfig(settle_s=settle_s, n_measure=n_measure, start="rest")
     res = run_points(designs, push, load_N, frequency_Hz, cfg, batch=lanes, settling=None)
-    return np.asarray(res["n_steps"], np.int64)
+    return np.asarray(res["n_steps"], np.int64), np.asarray(res["dt_s"]), np.asarray(res["speed_m_per_s"])
 
 
 # --- jaxworm in pinned worker processes --------------------------------------------------------------
@@ -97,21 +106,22 @@ def _worker(core, commands, results, barrier) -> None:
 
         results.put(("ready", None))
         while (cmd := commands.get()) is not None:
-            scenario, batch, lanes, settle_s, repeats, together = cmd
+            scenario, batch, lanes, settle_s, repeats, together, n_measure = cmd
             args = _inputs(scenario, batch)
             t0 = time.perf_counter()
             # compile, and warm: the settling time is traced, so a run without settling uses the same kernel
-            jaxworm_kernel(*args, 0.0, lanes)
+            jaxworm_kernel(*args, 0.0, lanes, n_measure)
             compile_s = time.perf_counter() - t0
             times, cpus, steps = [], [], None
             for _ in range(repeats):
                 if together:
                     barrier.wait(timeout=600)
                 t0, c0 = time.perf_counter(), time.process_time()
-                steps = jaxworm_kernel(*args, settle_s, lanes)
+                steps, dt, speed = jaxworm_kernel(*args, settle_s, lanes, n_measure)
                 times.append(time.perf_counter() - t0)
                 cpus.append(time.process_time() - c0)
-            results.put(("done", {"run_s": times, "cpu_s": cpus, "n_steps": steps.tolist(), "compile_s": compile_s}))
+            results.put(("done", {"run_s": times, "cpu_s": cpus, "n_steps": steps.tolist(), "dt_s": dt.tolist(),
+                                  "speed_m_per_s": speed.tolist(), "compile_s": compile_s}))
     except BaseException as exc:  # report, don't hang the parent
         results.put(("error", f"{type(exc).__name__}: {exc}"))
 
@@ -143,10 +153,12 @@ class JaxwormWorkers:
             raise RuntimeError(f"jaxworm worker {i}: {payload}")
         return payload
 
-    def measure(self, scenario: str, batch: int, lanes: int, settle_s: float, repeats: int, workers: int) -> dict:
-        """Design-steps per second of ``workers`` workers running together (median of ``repeats``)."""
+    def measure(self, scenario, batch: int, lanes: int, settle_s: float, repeats: int, workers: int,
+                n_measure: int = N_MEASURE) -> dict:
+        """Design-steps per second of ``workers`` workers running together (median of ``repeats``), each
+        a batch of ``batch`` runs of ``scenario`` (see :func:`_inputs`)."""
         for i in range(workers):
-            self.commands[i].put((scenario, batch, lanes, settle_s, repeats, workers > 1))
+            self.commands[i].put((scenario, batch, lanes, settle_s, repeats, workers > 1, n_measure))
         out = [self._get(i) for i in range(workers)]
         per_rep = [max(o["run_s"][r] for o in out) for r in range(repeats)]
         k = sorted(range(repeats), key=lambda r: per_rep[r])[repeats // 2]
@@ -154,7 +166,8 @@ class JaxwormWorkers:
         cpu = sum(o["cpu_s"][k] for o in out)
         return {"steps_per_s": steps / per_rep[k], "steps_per_cpu_s": steps / cpu, "run_s": per_rep[k],
                 "design_steps": steps, "compile_s": max(o["compile_s"] for o in out),
-                "n_steps": [s for o in out for s in o["n_steps"]]}
+                "n_steps": [s for o in out for s in o["n_steps"]], "dt_s": [d for o in out for d in o["dt_s"]],
+                "speed_m_per_s": [v for o in out for v in o["speed_m_per_s"]]}
 
     def close(self):
         for q in self.commands:

@@ -14,7 +14,9 @@ against a tight run (LSODA, rtol 1e-10, absolute tolerances 1e-4 of the defaults
 -- for jaxworm the reference with k_se at the face load, the quantity jaxworm carries -- relative to
 the speed or to 0.1 mm/s, whichever is larger (a point at stall moves a few um/s). Matched
 accuracy: the fastest reference setting whose largest error over the points is no larger than
-jaxworm's. Results: ``results/benchmarks/throughput[_quick].csv`` and ``.md``.
+jaxworm's. Then the same runs as sweeps run them: the engine's queued kernel in one pinned process
+per core (``benchmarks/bench_kernel.py``'s workers), each run as long as its own frequency needs, so
+that comparison is per simulated second. Results: ``results/benchmarks/throughput[_quick].csv`` and ``.md``.
 """
 
 from __future__ import annotations
@@ -106,6 +108,34 @@ def main(argv=None) -> int:
                        np.array([p[2] for p in points]), config, min_frequency_Hz=f_low)
         speeds_jax = res["speed_m_per_s"]
 
+    # --- jax, as sweeps run it: the queued kernel in one pinned process per core --------------------------
+    # (bench_kernel's workers: each a batch of half the runs through the engine's 32-lane queue, from rest,
+    # settled for the same time and measured over the same periods, each run in periods of its own frequency)
+    import bench_kernel as bk
+
+    from jaxworm.engine.batch import DEFAULT_BATCH
+
+    engine_rows = []
+    pool = bk.JaxwormWorkers(2)
+    try:
+        for b in batches:
+            if b < 2:
+                continue
+            r = pool.measure(tuple(points), b // 2, DEFAULT_BATCH, settle, repeats, 2, n_measure)
+            simulated = float(np.sum(np.asarray(r["n_steps"]) * np.asarray(r["dt_s"])))
+            row = {"kind": "jax_engine", "batch": 2 * (b // 2), "workers": 2, "run_s": r["run_s"],
+                   "compile_s": r["compile_s"], "per_sim_s": r["run_s"] / (2 * (b // 2)),
+                   "per_simulated_s": r["run_s"] / simulated, "simulated_s": simulated / (2 * (b // 2)),
+                   "sims_per_s": 2 * (b // 2) / r["run_s"], "steps_per_s": r["steps_per_s"],
+                   "load_average": mc.load_now()}
+            rows.append(row)
+            engine_rows.append(row)
+            print(f"jax engine batch {row['batch']:5d} (two pinned workers): run {r['run_s']:8.3f} s, "
+                  f"{row['sims_per_s']:9.2f} sims/s, {row['steps_per_s']:.3g} sim-steps/s, "
+                  f"{row['per_simulated_s']:.3g} s per simulated s", flush=True)
+    finally:
+        pool.close()
+
     # --- reference --------------------------------------------------------------------------------------
     models = [reference.model_floats(derive(jaxworm.PROTOTYPE, d)) for d, _, _ in points]
     periods = [n_steps // integrator.steps_per_period(f, dt) for _, _, f in points]
@@ -162,6 +192,11 @@ def main(argv=None) -> int:
         "ratio_largest_batch": match["per_sim_s"] / big_jax["per_sim_s"],
         "ratio_vs_validate_setting": (lsoda["per_sim_s"] / best_jax["per_sim_s"]) if lsoda else None,
     }
+    if engine_rows:  # per simulated second: the engine's runs are each as long as their own frequency needs
+        best_engine = min(engine_rows, key=lambda r: r["per_simulated_s"])
+        summary.update({"engine_best_batch": best_engine["batch"],
+                        "engine_best_per_simulated_s": best_engine["per_simulated_s"],
+                        "ratio_engine": match["per_simulated_s"] / best_engine["per_simulated_s"]})
     for k, v in summary.items():
         print(f"{k}: {v}")
     print(f"=> at matched accuracy the batched JAX path (batch {best_jax['batch']}) is "
@@ -200,6 +235,21 @@ def main(argv=None) -> int:
           f"{match['per_sim_s']:.3g} s per simulation; the batched JAX path takes "
           f"{best_jax['per_sim_s']:.3g} s at batch {best_jax['batch']}: **{summary['ratio_best_batch']:.0f} x** "
           f"faster ({summary['ratio_largest_batch']:.0f} x at batch {big_jax['batch']}).", ""]
+    if engine_rows:
+        md += ["## As sweeps run it", "",
+               "The same runs (the same step and equations, from rest, settled as long and measured over as many "
+               "periods) through the engine's queued kernel (`jaxworm.engine.batch.run_points`, 32 lanes) in one "
+               "pinned process per core, each half of the batch (`benchmarks/bench_kernel.py`'s workers); each run "
+               "is as long as its own frequency needs, so the comparison is per simulated second.", "",
+               mc.markdown_table(["batch", "run s", "s per sim", "s per simulated s", "sims/s", "sim-steps/s",
+                                  "load avg"],
+                                 [[r["batch"], mc.fmt(r["run_s"]), mc.fmt(r["per_sim_s"]), mc.fmt(r["per_simulated_s"]),
+                                   mc.fmt(r["sims_per_s"]), mc.fmt(r["steps_per_s"]), r["load_average"]]
+                                  for r in engine_rows]), "",
+               f"**Matched accuracy, as sweeps run it**: {summary['matched_setting']} takes "
+               f"{match['per_simulated_s']:.3g} s per simulated second; the engine takes "
+               f"{summary['engine_best_per_simulated_s']:.3g} s at batch {summary['engine_best_batch']}: "
+               f"**{summary['ratio_engine']:.0f} x** faster.", ""]
     (args.out_dir / f"throughput{suffix}.md").write_text("\n".join(md))
     print(f"wrote {args.out_dir / f'throughput{suffix}.csv'} and .md")
     return 0
