@@ -182,6 +182,15 @@ def test_executors_map_local_in_order_and_the_pool_in_its_workers():
     assert set(pids) <= workers and os.getpid() not in pids
 
 
+def test_pool_map_local_is_done_here_when_a_worker_is_lost():
+    with wk.WorkerPool(2) as pool:
+        os.kill(pool.wait_ready()[0], signal.SIGKILL)
+        time.sleep(0.5)
+        with pytest.warns(RuntimeWarning, match="died"):
+            pids = pool.map_local(_pid, range(4))
+    assert pids == [os.getpid()] * 4
+
+
 # --- the local pool --------------------------------------------------------------------------------
 
 def _kill_when_computing(pool, store, killed, deadline_s=240.0):

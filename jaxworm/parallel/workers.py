@@ -23,6 +23,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -433,9 +434,19 @@ class WorkerPool:
         """``fn`` of every item (picklable, as ``fn`` is), spread over the workers; results in order.
 
         For work beside the sweep that a few processes finish sooner than one, such as a study's
-        figures (their processes already run; a new pool would import everything again).
+        figures (their processes already run; a new pool would import everything again). If a worker
+        is lost (killed, out of memory) the items are done here instead, with a warning: they are
+        this machine's work, and the sweep's results are already in.
         """
-        return list(self._ex.map(fn, items))
+        from concurrent.futures.process import BrokenProcessPool
+
+        items = list(items)
+        try:
+            return list(self._ex.map(fn, items))
+        except BrokenProcessPool:
+            warnings.warn("a worker process died; the remaining work is done in this process", RuntimeWarning,
+                          stacklevel=2)
+            return [fn(x) for x in items]
 
     def close(self) -> None:
         """Stop the workers now (chunks in flight are abandoned; finished ones are in the store)."""
