@@ -36,6 +36,10 @@ direction, load)). What they guarantee:
   ``scripts/check_steady_start.py --points grid`` 2.1x faster, bit for bit the same). One compiled
   kernel (per ``batch`` and ``n_measure``) serves every call; with several local devices each
   call's runs are spread over them instead, a lane per run.
+* **Each design is derived once a call.** The lumped parameters of every distinct (design,
+  direction) among a call's runs are derived once (the contact law's root finding takes ~60 us a
+  design, as long as ten thousand lane steps) and every run is planned from them; the values are
+  the same bit for bit as deriving each run's own.
 """
 
 from __future__ import annotations
