@@ -38,8 +38,8 @@ direction, load)). What they guarantee:
   call's runs are spread over them instead, a lane per run.
 * **Each design is derived once a call.** The lumped parameters of every distinct (design,
   direction) among a call's runs are derived once (the contact law's root finding takes ~60 us a
-  design, as long as ten thousand lane steps) and every run is planned from them; the values are
-  the same bit for bit as deriving each run's own.
+  design, as long as ~1,300 design-steps of the time loop) and every run is planned from them;
+  the values are the same bit for bit as deriving each run's own.
 """
 
 from __future__ import annotations
