@@ -48,6 +48,8 @@ def test_a_budget_names_the_option_that_raises_its_limit():
     b = budget.Budget("x", 10, 3e10, 1e6, 1e6)
     with pytest.raises(budget.BudgetExceeded, match="--max-steps 3.2e"):
         b.check()
+    with pytest.raises(budget.BudgetExceeded, match=f"~{3e10 / budget.TWO_CORE_STEPS_PER_S / 60:.2g} min at"):
+        b.check()  # how long the refused work would take, at the study's measured rate
     assert b.check(max_steps=4e10) is b
     with pytest.raises(budget.BudgetExceeded, match="--max-run-steps"):
         budget.Budget("x", 1, 1e8, 1e8, 1e6).check()

@@ -37,8 +37,11 @@ import os
 
 import numpy as np
 
-#: Most simulated steps (all runs together) a command starts without ``--max-steps``: about half an
-#: hour of the study's 1e7 steps/s on two pinned cores.
+#: Simulated steps per second of a sweep on two pinned cores, as the nine-figure study runs
+#: (2.1-2.5e7 with the steady start, ``jaxworm study``'s own line): what the messages quote.
+TWO_CORE_STEPS_PER_S = 2e7
+#: Most simulated steps (all runs together) a command starts without ``--max-steps``: about a quarter
+#: of an hour at :data:`TWO_CORE_STEPS_PER_S`.
 DEFAULT_MAX_STEPS = 2e10
 #: Longest single run (steps) started without ``--max-run-steps``: one run steps serially, ~1.3e5
 #: steps/s when alone in a kernel call, so about six minutes; a sweep's longest run is ~6e5 steps.
@@ -125,8 +128,9 @@ class Budget:
                 f"or raise the limit with --max-run-steps {_above(self.longest_run_steps)}")),
             (self.steps, max_steps, lambda: (
                 f"{self.runs} run{'s' if self.runs != 1 else ''} would take {self.steps:.3g} integration steps in "
-                f"all, more than the limit of {max_steps:.3g} (~1e7 steps/s on two cores); ask for fewer or shorter "
-                f"runs or raise the limit with --max-steps {_above(self.steps)}")),
+                f"all, more than the limit of {max_steps:.3g} (~{self.steps / TWO_CORE_STEPS_PER_S / 60:.2g} min at "
+                f"~{TWO_CORE_STEPS_PER_S:.2g} steps/s on two cores); ask for fewer or shorter runs or raise the "
+                f"limit with --max-steps {_above(self.steps)}")),
             (self.memory_bytes, max_mem, lambda: (
                 f"the run would need about {gib:.3g} GiB of memory, more than the limit of {max_mem / 2**30:.3g} "
                 f"GiB; ask for less or raise the limit with --max-memory {_above(gib)}")),
