@@ -28,6 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _machine as mc  # noqa: E402
+import bench_kernel as bk  # noqa: E402  (its pinned workers, and its batches of operating points)
 
 TIGHT = {"method": "LSODA", "rtol": 1e-10, "atol_scale": 1e-4}
 DEFAULT_SETTINGS = "RK45:1e-3,RK45:1e-4,RK45:1e-5,LSODA:1e-4,LSODA:1e-6"
@@ -54,9 +55,9 @@ def main(argv=None) -> int:
 
     import jaxworm
     from jaxworm.engine import integrator
-    from jaxworm.engine.simulate import RunConfig, broadcast_design
+    from jaxworm.engine.simulate import RunConfig
     from jaxworm.engine.simulate import evaluate_fixed as evaluate
-    from jaxworm.physics.model import derive, direction_weight
+    from jaxworm.physics.model import derive
     from jaxworm.reference import ode as reference
 
     quick = args.quick
@@ -81,11 +82,7 @@ def main(argv=None) -> int:
     rows, jax_rows = [], []
     speeds_jax = None
     for b in batches:
-        idx = np.arange(b) % len(points)
-        push = np.array([direction_weight(points[i][0]) for i in idx])
-        load = np.array([points[i][1] for i in idx])
-        freq = np.array([points[i][2] for i in idx])
-        call = (broadcast_design(jaxworm.PROTOTYPE, b), push, load, freq, config)
+        call = (*bk._inputs(tuple(points), b), config)
         kw = {"chunk_size": b, "min_frequency_Hz": f_low}
         res, first = mc.timed(evaluate, *call, **kw)
         walls = [mc.timed(evaluate, *call, **kw)[1] for _ in range(repeats)]
@@ -103,16 +100,12 @@ def main(argv=None) -> int:
         print(f"jax batch {b:5d}: compile {row['compile_s']:6.1f} s, run {run:8.3f} s, "
               f"{row['sims_per_s']:9.2f} sims/s, {row['steps_per_s']:.3g} sim-steps/s", flush=True)
     if speeds_jax is None:
-        res = evaluate(broadcast_design(jaxworm.PROTOTYPE, len(points)),
-                       np.array([direction_weight(d) for d, _, _ in points]), np.array([p[1] for p in points]),
-                       np.array([p[2] for p in points]), config, min_frequency_Hz=f_low)
+        res = evaluate(*bk._inputs(tuple(points), len(points)), config, min_frequency_Hz=f_low)
         speeds_jax = res["speed_m_per_s"]
 
     # --- jax, as sweeps run it: the queued kernel in one pinned process per core --------------------------
     # (bench_kernel's workers: each a batch of half the runs through the engine's 32-lane queue, from rest,
     # settled for the same time and measured over the same periods, each run in periods of its own frequency)
-    import bench_kernel as bk
-
     from jaxworm.engine.batch import DEFAULT_BATCH
 
     engine_rows = []
