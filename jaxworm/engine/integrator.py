@@ -390,6 +390,15 @@ class _Lane(NamedTuple):
     capped: jax.Array
 
 
+class _RunConstants(NamedTuple):
+    """What a planned run computes once: its drive rotation, step, free stroke and step over each inertia."""
+
+    rotation: tuple
+    dt: jax.Array
+    stroke_m: jax.Array
+    dt_over_mass: tuple
+
+
 def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_keep: int, lanes: int | None = None,
                      n_runs=None):
     """Run a queue of planned runs (leading axis on every argument); see :class:`Plan`.
@@ -438,12 +447,13 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
         dtype = jnp.result_type(float)
         n = plan.steps_per_period
         dt = 1.0 / (f * n)
-        return (phase_rotation(n, dtype), dt, stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f),
-                tuple(dt / mi for mi in mdl.inertias(m)))
+        return _RunConstants(phase_rotation(n, dtype), dt,
+                             stack.free_stroke_at_frequency(m.free_stroke_m, m.stroke_slope_per_Hz, f),
+                             tuple(dt / mi for mi in mdl.inertias(m)))
 
     def lane_step(c: _Lane, m, load, plan, const):
         """One step of one lane: the physics and the sentinels."""
-        _, dt, stroke, h_over_m = const
+        dt, stroke, h_over_m = const.dt, const.stroke_m, const.dt_over_mass
         live = c.phase != _DONE
         # the run's own step counter sets the load ramp: a lane's steps are its run's, from its start
         drive, ramp = drive_and_ramp(c.drive, c.steps < plan.steps_per_period)
@@ -540,7 +550,7 @@ def simulate_planned(models: mdl.Model, load_N, frequency_Hz, plans: Plan, *, n_
             c = jax.vmap(lane_step)(c, lane_m, lane_load, lane_plan, consts)
             ends = c.i == lane_plan.steps_per_period - 1
             c = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(period_end)(x, lane_m, lane_plan), lambda x: x, c)
-            return c._replace(i=jnp.where(ends, 0, c.i + 1), drive=advance_phase(c.drive, consts[0], ends))
+            return c._replace(i=jnp.where(ends, 0, c.i + 1), drive=advance_phase(c.drive, consts.rotation, ends))
 
         return jax.lax.while_loop(cond, body, c)
 
