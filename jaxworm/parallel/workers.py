@@ -171,17 +171,21 @@ class ChunkPlan:
     fingerprint: str  # of the whole sweep: what the store checks
     first_chunk: int = 0  # chunk index of point 0 (a plan cut by ``only``)
 
-    def points(self, i: int) -> np.ndarray:
-        """Indices (into this plan's points) of chunk ``i``, padded to ``chunk_points``."""
+    def _own_points(self, i: int) -> np.ndarray:
         start = (i - self.first_chunk) * self.chunk_points
         idx = np.arange(max(start, 0), min(start + self.chunk_points, self.point_design.size))
         if not 0 <= i < self.n_chunks or start < 0 or idx.size == 0:
             raise IndexError(f"chunk {i} is not in this plan")
+        return idx
+
+    def points(self, i: int) -> np.ndarray:
+        """Indices (into this plan's points) of chunk ``i``, padded to ``chunk_points``."""
+        idx = self._own_points(i)
         return np.concatenate([idx, np.full(self.chunk_points - idx.size, idx[-1])])
 
     def chunk_size(self, i: int) -> int:
         """Points of chunk ``i`` before its padding."""
-        return int(np.unique(self.points(i)).size)
+        return int(self._own_points(i).size)
 
     def only(self, i: int) -> ChunkPlan:
         """The plan of chunk ``i`` alone (same fingerprint, same result for chunk ``i``)."""

@@ -574,7 +574,7 @@ def _compute(pool, chunk_plan: ChunkPlan, layout: _Layout, chunk_store, progress
     if chunk_store is not None:
         for i in chunk_store.resumed:
             results[i] = chunk_store.load(i)
-    n_chunks, per_chunk, n_points = layout.n_chunks, layout.chunk_points, layout.run_idx.size
+    n_chunks = layout.n_chunks
     todo = [i for i in range(n_chunks) if i not in results]
     stats = {"computed": 0, "steps": 0, "chunk_seconds": [], "chunk_workers": {}, "todo": len(todo)}
 
@@ -583,7 +583,7 @@ def _compute(pool, chunk_plan: ChunkPlan, layout: _Layout, chunk_store, progress
         stats["chunk_workers"][out.index] = out.worker
         if out.computed:  # not found in the store by its worker
             stats["computed"] += 1
-            stats["steps"] += int(np.sum(out.result["steps"][:min(per_chunk, n_points - out.index * per_chunk)]))
+            stats["steps"] += int(np.sum(out.result["steps"][:chunk_plan.chunk_size(out.index)]))
             stats["chunk_seconds"].append(out.seconds)
         if progress is not None:
             progress(len(results), n_chunks)
