@@ -194,7 +194,8 @@ def add_budget_options(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--max-steps", type=positive_float, default=budget.DEFAULT_MAX_STEPS, metavar="N",
                         help=f"refuse to start if all runs together would take more integration steps than this "
-                        f"(default {budget.DEFAULT_MAX_STEPS:g}, about half an hour on two cores)")
+                        f"(default {budget.DEFAULT_MAX_STEPS:g}, ~{budget.DEFAULT_MAX_STEPS / budget.TWO_CORE_STEPS_PER_S / 60:.0f} "
+                        "min on two cores)")
     parser.add_argument("--max-run-steps", type=positive_float, default=budget.DEFAULT_MAX_RUN_STEPS, metavar="N",
                         help=f"refuse to start if one run would take more integration steps than this "
                         f"(default {budget.DEFAULT_MAX_RUN_STEPS:g})")

@@ -14,7 +14,7 @@ settling time). When the engine's run lengths change, :func:`run_steps` is what 
 
 A :class:`Budget` is refused (:meth:`Budget.check`, one line saying what, how much and which option
 raises the limit) when the steps in all exceed ``--max-steps`` (default :data:`DEFAULT_MAX_STEPS`,
-about half an hour on two cores), when one run is longer than ``--max-run-steps`` (a single run is
+about a quarter of an hour on two cores), when one run is longer than ``--max-run-steps`` (a single run is
 serial: :data:`DEFAULT_MAX_RUN_STEPS` steps take several minutes) or when its memory exceeds
 ``--max-memory`` (default half of this machine's memory).
 
