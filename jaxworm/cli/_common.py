@@ -192,10 +192,10 @@ def add_budget_options(parser: argparse.ArgumentParser) -> None:
     """``--max-steps``, ``--max-run-steps`` and ``--max-memory``: the limits of :mod:`jaxworm.studies.budget`."""
     from jaxworm.studies import budget
 
+    minutes = budget.DEFAULT_MAX_STEPS / budget.TWO_CORE_STEPS_PER_S / 60
     parser.add_argument("--max-steps", type=positive_float, default=budget.DEFAULT_MAX_STEPS, metavar="N",
                         help=f"refuse to start if all runs together would take more integration steps than this "
-                        f"(default {budget.DEFAULT_MAX_STEPS:g}, ~{budget.DEFAULT_MAX_STEPS / budget.TWO_CORE_STEPS_PER_S / 60:.0f} "
-                        "min on two cores)")
+                        f"(default {budget.DEFAULT_MAX_STEPS:g}, ~{minutes:.0f} min on two cores)")
     parser.add_argument("--max-run-steps", type=positive_float, default=budget.DEFAULT_MAX_RUN_STEPS, metavar="N",
                         help=f"refuse to start if one run would take more integration steps than this "
                         f"(default {budget.DEFAULT_MAX_RUN_STEPS:g})")
