@@ -189,7 +189,7 @@ class ChunkPlan:
 
     def only(self, i: int) -> ChunkPlan:
         """The plan of chunk ``i`` alone (same fingerprint, same result for chunk ``i``)."""
-        idx = np.unique(self.points(i))
+        idx = self._own_points(i)
         used, local = np.unique(self.point_design[idx], return_inverse=True)
         return dataclasses.replace(self, designs={k: np.asarray(v)[used] for k, v in self.designs.items()},
                                    point_design=local.reshape(-1), point_load_N=self.point_load_N[idx],
