@@ -130,11 +130,8 @@ _settle_times = jax.jit(settle_time)
 @jax.jit
 def design_costs(designs, push):
     """Critical time step (s) and rotor-coupler time constant (s) of every design in a batch."""
-    def one(d, w):
-        m = derive(d, w)
-        return integrator.critical_time_step(m), coupler_time_constant(m)
-
-    return jax.vmap(one)(designs, push)
+    models, crit = _models(designs, push)
+    return crit, jax.vmap(coupler_time_constant)(models)
 
 
 def plan_run(m, frequency_Hz, dt_max_s, start: str, config, settle_min, settling):
