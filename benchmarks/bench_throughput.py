@@ -115,11 +115,12 @@ def main(argv=None) -> int:
             if b < 2:
                 continue
             r = pool.measure(tuple(points), b // 2, DEFAULT_BATCH, settle, repeats, 2, n_measure)
+            sims = 2 * (b // 2)  # half the batch in each worker
             simulated = float(np.sum(np.asarray(r["n_steps"]) * np.asarray(r["dt_s"])))
-            row = {"kind": "jax_engine", "batch": 2 * (b // 2), "workers": 2, "run_s": r["run_s"],
-                   "compile_s": r["compile_s"], "per_sim_s": r["run_s"] / (2 * (b // 2)),
-                   "per_simulated_s": r["run_s"] / simulated, "simulated_s": simulated / (2 * (b // 2)),
-                   "sims_per_s": 2 * (b // 2) / r["run_s"], "steps_per_s": r["steps_per_s"],
+            row = {"kind": "jax_engine", "batch": sims, "workers": 2, "run_s": r["run_s"],
+                   "compile_s": r["compile_s"], "per_sim_s": r["run_s"] / sims,
+                   "per_simulated_s": r["run_s"] / simulated, "simulated_s": simulated / sims,
+                   "sims_per_s": sims / r["run_s"], "steps_per_s": r["steps_per_s"],
                    "load_average": mc.load_now()}
             rows.append(row)
             engine_rows.append(row)
