@@ -232,6 +232,25 @@ def test_a_chunk_written_by_another_run_is_never_resumed(tmp_path):
     again.remove()
 
 
+def test_chunks_of_an_earlier_engine_are_computed_again(tmp_path, monkeypatch):
+    """A run interrupted before an upgrade of the engine and resumed after it: the chunks the earlier
+    engine wrote are not mixed into the new one's results."""
+    from jaxworm.engine import batch as engine
+    from jaxworm.engine.simulate import RunConfig
+    from jaxworm.studies import sweep as sw
+
+    cfg = RunConfig(settle_s=0.01, n_measure=2)
+    cases = sw.one_factor_cases("stack_length", [0.8, 1.2])
+    kw = dict(grid=(120.0, 180.0), refine_points=0, config=cfg, chunk_points=1, batch=4, settling=None)
+    folder = tmp_path / "parts"
+    monkeypatch.setattr(engine, "RESULTS_VERSION", engine.RESULTS_VERSION - 1)
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(cases, [300.0], store=folder, stop_after=1, **kw)
+    monkeypatch.undo()
+    res = sw.run_sweep(cases, [300.0], store=folder, **kw)
+    assert res.info["chunks_resumed"] == 0 and res.info["chunks_computed"] == 2
+
+
 def test_damaged_chunks_are_detected_and_computed_again(tmp_path):
     from jaxworm.engine.simulate import RunConfig
     from jaxworm.studies import sweep as sw

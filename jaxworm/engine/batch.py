@@ -68,6 +68,11 @@ DEFAULT_BATCH = 32
 QUEUE_LANES = 8
 #: Starts a run can take.
 STARTS = ("steady", "rest")
+#: What the engine's runs and peak searches give, as a number: it enters the fingerprint of every
+#: sweep's store of finished chunks, so that a run resumed across a change of the engine's results
+#: recomputes its chunks instead of mixing them. Raise it with every such change (4: the climb from
+#: two seeds).
+RESULTS_VERSION = 4
 #: A steady start's first acceleration factor, and the bounds of its factors: at most ``ACCEL_MAX_TAUS``
 #: rotor-coupler time constants in periods, and at most ``ACCEL_MAX`` (see :func:`plan_run`).
 ACCEL_START = 2.0

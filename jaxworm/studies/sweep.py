@@ -520,7 +520,7 @@ class _Layout:
         fp = _fingerprint({
             "designs": _design_leaves(engine.take(self.designs, points)), "load": loads, "push": plan.push,
             "grid": grid, "refine": plan.refine_points, "config": config, "chunk_points": self.chunk_points,
-            "batch": self.batch, "version": 3, "settling": settling,
+            "batch": self.batch, "version": engine.RESULTS_VERSION, "settling": settling,
         })
         return ChunkPlan(designs=_design_leaves(self.designs), point_design=points, point_load_N=loads,
                          push=plan.push, grid_Hz=grid, config=config, refine_points=plan.refine_points,
