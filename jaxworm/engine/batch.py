@@ -389,8 +389,13 @@ def _finish(out, load):
 #: wide as a fixed fraction of its frequency; it spans the best frequencies of the designs in the
 #: paper's factor ranges (~60 Hz for a 2 x stator to ~250 Hz for a thin coupler wire).
 DEFAULT_GRID_HZ = (50.0, 72.0, 103.0, 147.0, 210.0, 300.0)
-#: Frequencies added around the coarse maximum, one halfway into each neighbouring cell: the best
-#: frequency is found to within ~10 % and the peak speed to ~1 % (the peak is flat to first order).
+#: Frequencies added around the coarse maximum, one halfway into each neighbouring cell. Against a
+#: dense scan (24 more frequencies around each of the nine-figure study's settled peaks,
+#: ``scripts/check_peak_search.py``, ``results/engine/peak_search.md``) the speed found is a median of
+#: 0.2 % short, 90 % of points within 2 %, the worst 3.3 % (sharp peaks near stall, at 700 N); the best
+#: frequency within 9 % for 90 % of points. One run at the vertex of a parabola through the coarse
+#: maximum and its neighbours (in log f) was tried in place of the two, scored at the scan's nearest
+#: frequency: 90 % within 5 %, worse.
 DEFAULT_REFINE_POINTS = 2
 
 
