@@ -279,7 +279,9 @@ def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_po
                    base=None, sample: int = 512, chunk_points: int = 64) -> SweepEstimate:
     """Runs of :func:`jaxworm.studies.sweep.run_sweep`: every (feasible design, load) point at each coarse
     frequency and ``refine_points`` more near its best, each at its own design's step and settling
-    time. Designs are sampled evenly (``sample`` of them) when there are more."""
+    time. The peak search's climb runs at most every coarse frequency (it leaves out those far from a
+    point's peak), so this bounds its coarse runs from above. Designs are sampled evenly (``sample`` of
+    them) when there are more."""
     import jax
     import jax.numpy as jnp
 
