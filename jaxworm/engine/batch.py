@@ -432,28 +432,18 @@ def refine_frequencies(grid, best_index, refine_points: int) -> np.ndarray:
     return out
 
 
-#: How the coarse grid is searched: ``"climb"`` starts at the grid's middle two frequencies and
+#: How the coarse grid is searched: ``"climb"`` starts at the grid's middle three frequencies and
 #: walks towards the larger speed until the best has a settled (``ok``) lower run on each side (or
 #: is at an end); ``"grid"`` runs every frequency of the grid.
 SEARCHES = ("climb", "grid")
 
 
 def _seeds(g: int) -> np.ndarray:
-    """The climb's first cells: the middle two of a grid of ``g`` (the upper two of the middle three
-    when ``g`` is odd; every cell when ``g`` <= 2).
-
-    Two runs tell which way the speed rises; the walk then asks for the one neighbour on that side.
-    A third seed below them (as the climb first had) is run in vain for every point whose peak lies
-    above, and its period is the costliest of the three: in the nine-figure study 125 of the 243
-    points never need their 72 Hz run, a tenth of the study's steps (2.09e8 -> 1.88e8). Wherever the
-    speed rises and then falls over the grid, two seeds and three give the same peak, bit for bit (the
-    study's tables changed in 2 of 276 rows: two points at stall, a few um/s, whose speed has more
-    than one maximum over frequency).
-    """
-    if g <= 2:
+    """The middle three cells of a grid of ``g`` (all of them when ``g`` <= 3)."""
+    if g <= 3:
         return np.arange(g)
     mid = (g - 1) // 2
-    return np.arange(mid, mid + 2)
+    return np.arange(mid - 1, mid + 2)
 
 
 def climb_requests(score, evaluated, settled=None):
@@ -499,7 +489,7 @@ def peak_over_frequency(designs: Design, push, load_N, grid=DEFAULT_GRID_HZ, con
     """Best drive frequency and its speed for each of ``n`` points (designs[i], push[i], load_N[i]).
 
     The coarse ``grid`` is searched (``search``, see :data:`SEARCHES`: by default a climb from its
-    middle two frequencies, :func:`climb_requests`, which skips the frequencies far from the peak;
+    middle three frequencies, :func:`climb_requests`, which skips the frequencies far from the peak;
     the lowest are the costliest, their periods the longest), then ``refine_points`` frequencies in
     the cells either side of the coarse maximum (:func:`refine_frequencies`); the best usable run of
     all wins. Every run is its own (:func:`run_points`), so the climb and the full grid give the
