@@ -70,9 +70,9 @@ QUEUE_LANES = 8
 STARTS = ("steady", "rest")
 #: What the engine's runs and peak searches give, as a number: it enters the fingerprint of every
 #: sweep's store of finished chunks, so that a run resumed across a change of the engine's results
-#: recomputes its chunks instead of mixing them. Raise it with every such change (4: the climb from
-#: two seeds).
-RESULTS_VERSION = 4
+#: recomputes its chunks instead of mixing them. Raise it with every such change (3: the value the
+#: fingerprint carried as a literal, for the engine every committed result was made with).
+RESULTS_VERSION = 3
 #: A steady start's first acceleration factor, and the bounds of its factors: at most ``ACCEL_MAX_TAUS``
 #: rotor-coupler time constants in periods, and at most ``ACCEL_MAX`` (see :func:`plan_run`).
 ACCEL_START = 2.0
