@@ -22,15 +22,15 @@ def test_the_sweep_estimate_matches_the_steps_a_sweep_simulates(refine):
     cfg = RunConfig(settle_s=0.02, n_measure=2, start="rest")
     cases = sw.one_factor_cases("stack_length", [0.8, 1.0, 1.2]) + sw.one_factor_cases("thread_lead", [3.0])
     kw = dict(refine_points=refine, config=cfg, settling=None, chunk_points=1, batch=4)
-    # two frequencies: the climb's two seeds are the whole grid, every coarse run is run
+    # two frequencies: the climb's seeds are the whole grid, every coarse run is run
     grid = (150.0, 200.0)
     est = budget.sweep_budget("test", cases, [300.0], "push", grid, refine, cfg, None)
     res = sw.run_sweep(cases, [300.0], grid=grid, **kw)
     # thread_lead 3.0 is infeasible and not run; the refinement lies inside the grid (estimated at its middle)
     assert est.runs == 3 * (len(grid) + refine)
     assert est.steps == pytest.approx(res.info["simulated_steps"], rel=0.01 if refine == 0 else 0.15)
-    # a longer grid: the climb may leave its far frequencies out, never run more than the estimate counts
-    grid = (110.0, 150.0, 200.0)
+    # a longer grid, which the climb may run in part (here it runs it all): never more than the estimate counts
+    grid = (110.0, 150.0, 200.0, 270.0)
     est = budget.sweep_budget("test", cases, [300.0], "push", grid, refine, cfg, None)
     res = sw.run_sweep(cases, [300.0], grid=grid, **kw)
     assert res.info["simulated_steps"] <= est.steps * (1.0 if refine == 0 else 1.15)
