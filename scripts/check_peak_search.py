@@ -41,7 +41,7 @@ def main() -> int:
     import pandas as pd
 
     from jaxworm.engine import batch as engine
-    from jaxworm.studies.sweep import SWEEP_CONFIG, Case, case_designs
+    from jaxworm.studies.sweep import SWEEP_CONFIG, case_designs, one_factor_cases
 
     files = sorted(args.study.glob("fig*.csv"))
     if not files:
@@ -51,8 +51,7 @@ def main() -> int:
         for row in pd.read_csv(path).itertuples():
             if row.status != "ok" or not np.isfinite(row.best_frequency_Hz):
                 continue
-            case = (Case.of(material=str(row.factor_value)) if row.factor == "tube_material"
-                    else Case.of({row.factor: float(row.factor_value)}))
+            case = one_factor_cases(row.factor, [row.factor_value])[0]
             key = (case.key(), row.direction, float(row.load_N))
             if key in seen:
                 continue

@@ -47,9 +47,11 @@ def grid_points(engine, Case):
     return cases, np.array(push), np.array(loads), np.array(freqs)
 
 
-def study_points(study: Path, Case):
+def study_points(study: Path):
     """Every row of a study with a speed: its design, direction, load and best frequency."""
     import pandas as pd
+
+    from jaxworm.studies.sweep import one_factor_cases
 
     files = sorted(study.glob("fig*.csv"))
     if not files:
@@ -59,10 +61,7 @@ def study_points(study: Path, Case):
         for row in pd.read_csv(path).itertuples():
             if not np.isfinite(row.best_frequency_Hz):
                 continue
-            if row.factor == "tube_material":
-                cases.append(Case.of(material=str(row.factor_value)))
-            else:
-                cases.append(Case.of({row.factor: float(row.factor_value)}))
+            cases.append(one_factor_cases(row.factor, [row.factor_value])[0])
             push.append(1.0 if row.direction == "push" else 0.0)
             loads.append(float(row.load_N))
             freqs.append(float(row.best_frequency_Hz))
@@ -85,7 +84,7 @@ def main() -> int:
     from jaxworm.studies.sweep import DEFAULT_SETTLING, SWEEP_CONFIG, Case, case_designs
 
     if args.points == "study":
-        cases, push, loads, freqs = study_points(args.study, Case)
+        cases, push, loads, freqs = study_points(args.study)
         what = f"the {len(cases)} points of the study in `{args.study}` at their best frequencies"
     else:
         cases, push, loads, freqs = grid_points(engine, Case)
