@@ -73,19 +73,21 @@ def _inputs(scenario, batch: int):
     return broadcast_design(jaxworm.PROTOTYPE, batch), np.ones(batch), load, freq
 
 
-def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, lanes: int, n_measure: int = N_MEASURE):
+def jaxworm_kernel(designs, push, load_N, frequency_Hz, settle_s: float, lanes: int, n_measure: int = N_MEASURE,
+                   start: str = "rest"):
     """One call of jaxworm's batched kernel; every run's step count, step (s) and speed (numpy, blocks until done).
 
     ``lanes`` runs step side by side through the queue of the batch's runs, as in every sweep. The one
-    place this benchmark calls jaxworm's engine: point it at a new kernel entry here.
+    place this benchmark calls jaxworm's engine: point it at a new kernel entry here. By default each
+    run starts from rest, so that the settling time sets its length; ``start="steady"`` runs the
+    engine's default start, which decides its own length (``settle_s`` is then not used).
     """
     import numpy as np
 
     from jaxworm.engine.batch import run_points
     from jaxworm.engine.simulate import RunConfig
 
-    # a start from rest, so that the settling time sets the run length (the steady start decides its own)
-    cfg = RunConfig(settle_s=settle_s, n_measure=n_measure, start="rest")
+    cfg = RunConfig(settle_s=settle_s, n_measure=n_measure, start=start)
     res = run_points(designs, push, load_N, frequency_Hz, cfg, batch=lanes, settling=None)
     return np.asarray(res["n_steps"], np.int64), np.asarray(res["dt_s"]), np.asarray(res["speed_m_per_s"])
 
@@ -106,18 +108,18 @@ def _worker(core, commands, results, barrier) -> None:
 
         results.put(("ready", None))
         while (cmd := commands.get()) is not None:
-            scenario, batch, lanes, settle_s, repeats, together, n_measure = cmd
+            scenario, batch, lanes, settle_s, repeats, together, n_measure, start = cmd
             args = _inputs(scenario, batch)
             t0 = time.perf_counter()
             # compile, and warm: the settling time is traced, so a run without settling uses the same kernel
-            jaxworm_kernel(*args, 0.0, lanes, n_measure)
+            jaxworm_kernel(*args, 0.0, lanes, n_measure, start)
             compile_s = time.perf_counter() - t0
             times, cpus, steps = [], [], None
             for _ in range(repeats):
                 if together:
                     barrier.wait(timeout=600)
                 t0, c0 = time.perf_counter(), time.process_time()
-                steps, dt, speed = jaxworm_kernel(*args, settle_s, lanes, n_measure)
+                steps, dt, speed = jaxworm_kernel(*args, settle_s, lanes, n_measure, start)
                 times.append(time.perf_counter() - t0)
                 cpus.append(time.process_time() - c0)
             results.put(("done", {"run_s": times, "cpu_s": cpus, "n_steps": steps.tolist(), "dt_s": dt.tolist(),
@@ -154,11 +156,11 @@ class JaxwormWorkers:
         return payload
 
     def measure(self, scenario, batch: int, lanes: int, settle_s: float, repeats: int, workers: int,
-                n_measure: int = N_MEASURE) -> dict:
+                n_measure: int = N_MEASURE, start: str = "rest") -> dict:
         """Design-steps per second of ``workers`` workers running together (median of ``repeats``), each
-        a batch of ``batch`` runs of ``scenario`` (see :func:`_inputs`)."""
+        a batch of ``batch`` runs of ``scenario`` (see :func:`_inputs`) started ``start``."""
         for i in range(workers):
-            self.commands[i].put((scenario, batch, lanes, settle_s, repeats, workers > 1, n_measure))
+            self.commands[i].put((scenario, batch, lanes, settle_s, repeats, workers > 1, n_measure, start))
         out = [self._get(i) for i in range(workers)]
         per_rep = [max(o["run_s"][r] for o in out) for r in range(repeats)]
         k = sorted(range(repeats), key=lambda r: per_rep[r])[repeats // 2]
