@@ -9,10 +9,13 @@ JAX: :func:`jaxworm.engine.simulate.evaluate` on batches of 1 to 4096 operating 
 (``evaluate`` returns numpy arrays, so every call has finished when it returns). The reference
 (:func:`jaxworm.reference.ode.simulate_reference`) runs each point once per solver setting, on the same
 protocol and window, after one dropped warm-up run; its per-simulation time is the median over the
-points. Accuracy: the error in steady mean speed of every setting (and of jaxworm at its default step)
-against a tight run (LSODA, rtol 1e-10, absolute tolerances 1e-4 of the defaults) of the same equations
--- for jaxworm the reference with k_se at the face load, the quantity jaxworm carries -- relative to
-the speed or to 0.1 mm/s, whichever is larger (a point at stall moves a few um/s). Matched
+points. Every timed reference run integrates the equations jaxworm integrates (k_se at the face
+load; ``--stack-load elastic`` times the reference's default, k_se at the stack's elastic load, whose
+right-hand side solves for that load by Newton passes and costs ~1.5x more a simulated second).
+Accuracy: the error in steady mean speed of every setting (and of jaxworm at its default step)
+against a tight run (LSODA, rtol 1e-10, absolute tolerances 1e-4 of the defaults) of the same
+equations, relative to the speed or to 0.1 mm/s, whichever is larger (a point at stall moves a few
+um/s); the tight run of the other stack load is printed beside it. Matched
 accuracy: the fastest reference setting whose largest error over the points is no larger than
 jaxworm's. Then the same runs as sweeps run them: the engine's queued kernel in one pinned process
 per core (``benchmarks/bench_kernel.py``'s workers), each run as long as its own frequency needs, so
@@ -43,6 +46,8 @@ def parse(argv):
     p.add_argument("--measure-periods", type=int, default=None, help="periods of the speed window (default 8)")
     p.add_argument("--settings", default=None,
                    help=f"reference solver settings METHOD:RTOL, comma separated (default {DEFAULT_SETTINGS})")
+    p.add_argument("--stack-load", choices=("face", "elastic"), default="face",
+                   help="equations of the timed reference runs (default face: those jaxworm integrates)")
     p.add_argument("--devices", type=int, default=None, help="CPU devices for jax (default: every core)")
     p.add_argument("--out-dir", type=Path, default=mc.RESULTS)
     return p.parse_args(argv)
@@ -153,9 +158,11 @@ def main(argv=None) -> int:
     ref_rows = []
     for method, rtol in settings:
         walls, errs, nfev = [], [], []
-        for (_, load, f), p, k, t in zip(points, models, periods, tight, strict=True):
+        own_tight = tight_face if args.stack_load == "face" else tight
+        for (_, load, f), p, k, t in zip(points, models, periods, own_tight, strict=True):
             r = reference.simulate_reference(p, load, f, n_periods=k, n_measure=n_measure, method=method,
-                                             rtol=rtol, atol_scale=rtol / reference.DEFAULT_RTOL)
+                                             rtol=rtol, atol_scale=rtol / reference.DEFAULT_RTOL,
+                                             stack_load=args.stack_load)
             walls.append(r.wall_s)
             errs.append(mc.speed_error(r.speed_m_per_s, t) if r.success else float("inf"))
             nfev.append(r.nfev)
@@ -221,9 +228,10 @@ def main(argv=None) -> int:
           f"{';'.join(f'{e:.3g}' for e in err_jax)}) against the tight reference ({TIGHT['method']} rtol "
           f"{TIGHT['rtol']:g}) of its own equations (k_se at the face load); against the default reference "
           f"(k_se at the elastic stack load) {';'.join(f'{e:.3g}' for e in err_jax_elastic)}, the two "
-          f"references differing by {';'.join(f'{g:.3g}' for g in gap)}. Each solve_ivp setting is scored "
-          "against the tight run of its own equations (elastic). Errors are relative to the speed or 0.1 mm/s, "
-          "whichever is larger.", "",
+          f"references differing by {';'.join(f'{g:.3g}' for g in gap)}. Each solve_ivp setting integrates "
+          f"k_se at the {'face load, the equations jaxworm integrates' if args.stack_load == 'face' else 'elastic stack load'}"
+          ", and is scored against the tight run of those equations. Errors are relative to the speed or "
+          "0.1 mm/s, whichever is larger.", "",
           f"**Matched accuracy**: {summary['matched_setting']} (error {match['max_error']:.2g}"
           f"{'' if matched else ', no setting tested was as loose as jaxworm'}) takes "
           f"{match['per_sim_s']:.3g} s per simulation; the batched JAX path takes "

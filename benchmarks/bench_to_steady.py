@@ -55,7 +55,23 @@ def parse(argv):
     p.add_argument("--measure-periods", type=int, default=8, help="periods of the speed window")
     p.add_argument("--setting", default="RK45:1e-4", help="the reference's solver setting METHOD:RTOL")
     p.add_argument("--out-dir", type=Path, default=mc.RESULTS)
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    method, _, rtol = args.setting.partition(":")
+    try:
+        ok_rtol = float(rtol) > 0.0
+    except ValueError:
+        ok_rtol = False
+    if not method or not ok_rtol:
+        p.error(f"--setting takes METHOD:RTOL with RTOL > 0, e.g. RK45:1e-4; got {args.setting!r}")
+    if args.batch is not None and (args.batch < 2 or args.batch % 2):
+        p.error("--batch must be an even number >= 2 (half of it in each worker)")
+    if args.repeats < 1:
+        p.error("--repeats must be >= 1")
+    if args.taus is not None and not args.taus > 0.0:
+        p.error("--taus must be > 0")
+    if args.measure_periods < 2 or args.measure_periods % 2:
+        p.error("--measure-periods must be an even number >= 2")
+    return args
 
 
 def settle_periods(positions, frequency_Hz: float, n_measure: int, v_inf: float, tol: float) -> int | None:
