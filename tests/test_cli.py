@@ -95,3 +95,14 @@ def test_set_evaluates_a_modified_design(tmp_path):
     assert m1 < m0  # an aluminium tube is lighter
     r = run(*common, "--set", "no_such_factor=2", "--out", str(mod))
     assert r.returncode == 2 and "unknown design factor" in r.stderr
+
+
+def test_performance_where_no_load_gives_a_usable_run(tmp_path, capsys):
+    """A load no run survives (10 MN: the positions blow up) still writes its table and figure, and the
+    summary says so instead of failing on an empty peak."""
+    out = tmp_path / "perf.csv"
+    assert main(["performance", "--loads", "1e7", "--frequencies", "100", *QUICK, "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert df["speed_mm_s"].isna().all() and (df["status"] != "ok").all()
+    assert out.with_suffix(".png").exists()
+    assert "no load gave a usable run" in capsys.readouterr().out

@@ -240,7 +240,26 @@ def cmd_performance(args) -> int:
     png = outputs.write_with(args.out.with_suffix(".png"), lambda tmp: plotting.performance(
         df, tmp, title=f"{args.direction}: peak over frequency"))
     summ = performance.summary(loads, res["speed_m_per_s"], res["mass_kg"][0])
-    print(f"{len(loads)} loads in {time.perf_counter() - t0:.1f} s; peak power {summ['peak_power_W']:.3f} W "
-          f"({summ['peak_power_density_W_per_kg']:.3f} W/kg) at {summ['rated_load_N']:.0f} N; "
-          f"stall load {summ['stall_load_N']:.0f} N; wrote {args.out} and {png}")
+    print(f"{len(loads)} loads in {time.perf_counter() - t0:.1f} s; {_performance_line(loads, df['status'], summ)}; "
+          f"wrote {args.out} and {png}")
     return 0
+
+
+def _performance_line(loads, status, summ) -> str:
+    """The summary of a speed-load curve, saying what it could not find and which loads are not ``ok``."""
+    status = np.asarray(status)
+    if not np.isfinite(summ["peak_power_W"]):
+        names, counts = np.unique(status, return_counts=True)
+        seen = ", ".join(f"{n} x{c}" for n, c in zip(names, counts, strict=True))
+        return f"no load gave a usable run (status {seen}: see jaxworm.engine.observables.STATUS_MEANINGS)"
+    out = (f"peak power {summ['peak_power_W']:.3f} W ({summ['peak_power_density_W_per_kg']:.3f} W/kg) at "
+           f"{summ['rated_load_N']:.0f} N; ")
+    if np.isfinite(summ["stall_load_N"]):
+        out += f"stall load {summ['stall_load_N']:.0f} N"
+    else:
+        out += f"no stall up to {float(np.max(loads)):g} N"
+    bad = status != "ok"
+    if bad.any():
+        names = ", ".join(sorted(set(status[bad])))
+        out += f"; {int(bad.sum())} of {status.size} loads not ok ({names}: see the status column)"
+    return out

@@ -55,7 +55,10 @@ def performance(df, path, *, title: str = "") -> Path:
         g = g.sort_values("load_N")
         a1.plot(g["load_N"], g["speed_mm_s"], "-o", ms=3, label=direction)
         a2.plot(g["load_N"], g["power_W"], "-o", ms=3, label=direction)
-        i = int(np.nanargmax(g["power_W"].to_numpy()))
+        power = g["power_W"].to_numpy(float)
+        if not np.isfinite(power).any():  # no load of this direction gave a usable run
+            continue
+        i = int(np.nanargmax(power))
         a2.annotate(f"{g['power_W'].iloc[i]:.2f} W at {g['load_N'].iloc[i]:g} N",
                     (g["load_N"].iloc[i], g["power_W"].iloc[i]), textcoords="offset points", xytext=(6, -12),
                     fontsize=8)

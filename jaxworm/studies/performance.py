@@ -30,10 +30,18 @@ def stall_load(loads_N, speeds_m_per_s, threshold=STALL_SPEED_M_PER_S) -> float:
 
 
 def peak_power(loads_N, speeds_m_per_s) -> tuple[float, float]:
-    """(load at peak power in N, peak power in W), refined by a parabola through the best three points."""
+    """(load at peak power in N, peak power in W), refined by a parabola through the best three points.
+
+    Loads without a speed (NaN: no usable run) are left out; with none left both are ``nan``.
+    """
     loads = np.asarray(loads_N, float)
     power = loads * np.asarray(speeds_m_per_s, float)
-    i = int(np.nanargmax(power))
+    keep = np.isfinite(power)
+    if not keep.any():
+        return float("nan"), float("nan")
+    order = np.argsort(loads[keep], kind="stable")
+    loads, power = loads[keep][order], power[keep][order]
+    i = int(np.argmax(power))
     if 0 < i < loads.size - 1:
         x, y = loads[i - 1:i + 2], power[i - 1:i + 2]
         a, b, c = np.polyfit(x, y, 2)
