@@ -127,6 +127,17 @@ def test_grad_cli(tmp_path):
     assert main(["grad", "--load", "500", "--set", "bogus=2", "--out", str(out)]) == 2
 
 
+def test_a_load_without_a_peak_is_named(capsys):
+    """At a load no frequency survives (10 MN) there is no peak to differentiate: the error says which load
+    and why, not that the frequencies or loads were out of range."""
+    from jaxworm.cli import main
+
+    rc = main(["grad", "--load", "500,1e7", "--settle", "0.03", "--measure-periods", "2", "--frequencies", "100",
+               "--out", "unused.csv"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "1e+07 N (nan)" in err and "gave a usable run" in err and "finite" not in err
+
+
 def test_material_is_applied_to_every_point():
     r = grd.factor_gradients([700.0], [100.0], material="2A12", config=CFG)
     assert np.all(np.isfinite(r["d_power_density"]))

@@ -516,6 +516,13 @@ def peak_gradients(load_N, factors: dict | None = None, *, material: str | None 
     push = direction_weight(direction)
     dt = choose_time_step(designs, np.full(n, push), config)
     peak = peak_over_frequency(designs, push, load, grid, config)
+    none = ~np.isfinite(peak["best_frequency_Hz"])
+    if none.any():
+        from jaxworm.engine.observables import STATUS_NAMES
+
+        what = ", ".join(f"{load[i]:g} N ({STATUS_NAMES[int(peak['status'][i])]})" for i in np.nonzero(none)[0])
+        raise ValueError(f"no frequency of {', '.join(f'{f:g}' for f in grid)} Hz gave a usable run at {what}: "
+                         "there is no peak to differentiate there (jaxworm.engine.observables.STATUS_MEANINGS)")
     out = factor_gradients(load, peak["best_frequency_Hz"], factors, base=b, direction=direction, names=names,
                            config=config, dt_s=dt, min_frequency_Hz=float(np.min(grid)), **kw)
     out["peak"] = peak
