@@ -69,6 +69,8 @@ def test_performance_columns(tmp_path):
         (["simulate", "--load", "500", "--frequency", "100", "--dt", "1e-3", "--out", "x.csv"], "stability limit"),
         (["curve", "--loads", "300", "--frequencies", "0,100", "--out", "x.csv"], "frequencies must be > 0"),
         (["simulate", "--load", "5", "--frequency", "100", "--out", "/proc/nope/x.csv"], "cannot"),
+        (["optimize", "--load", "500", "--materials", "2A12", "--out", "x.json"],
+         "jaxworm optimize: error: unrecognized arguments: --materials 2A12 (--materials: did you mean --material?)"),
     ],
 )
 def test_bad_input_gets_one_line_and_a_nonzero_exit(tmp_path, args, words):

@@ -1,6 +1,7 @@
 """The performance summary and figure of a speed-load curve with loads that gave no usable run."""
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -32,3 +33,12 @@ def test_a_figure_is_drawn_when_no_load_moves(tmp_path):
     df = pd.DataFrame({"direction": ["push"] * LOADS.size, "load_N": LOADS, "speed_mm_s": np.nan,
                        "power_W": np.nan, "status": ["nan"] * LOADS.size})
     assert curves.performance(df, tmp_path / "p.png").stat().st_size > 0
+
+
+def test_a_repeated_load_is_not_fitted_through():
+    """Three points with two at one load define no parabola (numpy warns that the fit is rank deficient):
+    the best load's own power is returned, and nothing is fitted."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rated, power = performance.peak_power([300.0, 500.0, 500.0], [2e-3, 2.2e-3, 2.1e-3])
+    assert (rated, power) == (500.0, 500.0 * 2.2e-3)

@@ -50,7 +50,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name in COMMAND_MODULES:
         importlib.import_module(f"jaxworm.cli.{name}").register(sub)
+    parser.commands = sub.choices  # each sub-command's own parser, for its own errors
     return parser
+
+
+def _unrecognized(parser: argparse.ArgumentParser, extra: list[str]) -> str:
+    """The error for arguments a sub-command does not take, with the nearest option it does take."""
+    import difflib
+
+    options = [o for action in parser._actions for o in action.option_strings if o.startswith("--")]
+    hints = []
+    for word in extra:
+        if word.startswith("--"):
+            close = difflib.get_close_matches(word.split("=", 1)[0], options, n=1, cutoff=0.6)
+            if close:
+                hints.append(f"{word.split('=', 1)[0]}: did you mean {close[0]}?")
+    return f"unrecognized arguments: {' '.join(extra)}" + (f" ({'; '.join(hints)})" if hints else "")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,7 +73,10 @@ def main(argv: list[str] | None = None) -> int:
     from ._common import UsageError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # said by the sub-command's parser: ``jaxworm CMD: error: ...``, with a hint
+        command = parser.commands[args.command]
+        command.error(_unrecognized(command, extra))
     try:
         return int(args.func(args) or 0)
     except (UsageError, ValueError, OSError) as exc:

@@ -42,7 +42,7 @@ def peak_power(loads_N, speeds_m_per_s) -> tuple[float, float]:
     order = np.argsort(loads[keep], kind="stable")
     loads, power = loads[keep][order], power[keep][order]
     i = int(np.argmax(power))
-    if 0 < i < loads.size - 1:
+    if 0 < i < loads.size - 1 and loads[i - 1] < loads[i] < loads[i + 1]:  # a parabola needs three loads
         x, y = loads[i - 1:i + 2], power[i - 1:i + 2]
         a, b, c = np.polyfit(x, y, 2)
         if a < 0:
