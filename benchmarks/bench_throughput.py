@@ -206,6 +206,7 @@ def main(argv=None) -> int:
 
     args.out_dir.mkdir(parents=True, exist_ok=True)
     mc.write_csv(args.out_dir / f"throughput{suffix}.csv", rows)
+    equations = "face load, the equations jaxworm integrates" if args.stack_load == "face" else "elastic stack load"
     md = [f"# Throughput{' (quick)' if quick else ''}", "", f"Machine: {mc.machine_line(info)}.", "",
           f"Protocol: the points {', '.join(f'{d} {ld:g} N {f:g} Hz' for d, ld, f in points)}; settle "
           f"{settle} s, speed over {n_measure} periods, every run {n_steps} steps of {dt:.3g} s "
@@ -229,9 +230,8 @@ def main(argv=None) -> int:
           f"{TIGHT['rtol']:g}) of its own equations (k_se at the face load); against the default reference "
           f"(k_se at the elastic stack load) {';'.join(f'{e:.3g}' for e in err_jax_elastic)}, the two "
           f"references differing by {';'.join(f'{g:.3g}' for g in gap)}. Each solve_ivp setting integrates "
-          f"k_se at the {'face load, the equations jaxworm integrates' if args.stack_load == 'face' else 'elastic stack load'}"
-          ", and is scored against the tight run of those equations. Errors are relative to the speed or "
-          "0.1 mm/s, whichever is larger.", "",
+          f"k_se at the {equations}, and is scored against the tight run of those equations. Errors are "
+          "relative to the speed or 0.1 mm/s, whichever is larger.", "",
           f"**Matched accuracy**: {summary['matched_setting']} (error {match['max_error']:.2g}"
           f"{'' if matched else ', no setting tested was as loose as jaxworm'}) takes "
           f"{match['per_sim_s']:.3g} s per simulation; the batched JAX path takes "
