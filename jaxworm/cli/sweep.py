@@ -179,11 +179,8 @@ def _spec_plan(args, spec, cases=None):
     the command line's run options."""
     from jaxworm.studies import sweep as sw
 
-    return sw.SweepPlan(tuple(spec.cases() if cases is None else cases), spec.loads_N, spec.direction,
-                        grid_Hz=spec.grid_Hz or sw.DEFAULT_GRID_HZ,
-                        refine_points=sw.DEFAULT_REFINE_POINTS if spec.refine_points is None else spec.refine_points,
-                        config=_config(args, spec.run_config(sw.SWEEP_CONFIG)), chunk_points=args.chunk_points,
-                        settling=_settling(args, spec.settling()))
+    return spec.plan(cases, config=_config(args, spec.run_config(sw.SWEEP_CONFIG)),
+                     settling=_settling(args, spec.settling()), chunk_points=args.chunk_points)
 
 
 def cmd_sweep(args) -> int:

@@ -116,6 +116,19 @@ class SpecSettings:
             changes["max_s"] = run["max_settle_s"]
         return dataclasses.replace(DEFAULT_SETTLING, **changes) if changes else DEFAULT_SETTLING
 
+    def plan(self, cases=None, *, config: RunConfig | None = None, settling="spec", chunk_points: int = 64):
+        """The :class:`~jaxworm.studies.sweep.SweepPlan` of this spec's cases (or of ``cases`` under its
+        settings): its loads, direction, frequencies and refinement; ``config`` (default: the sweeps'
+        :data:`~jaxworm.studies.sweep.SWEEP_CONFIG` with the spec's ``[run]``) and ``settling`` (default:
+        the spec's rule) as given."""
+        from . import sweep as sw
+
+        refine = sw.DEFAULT_REFINE_POINTS if self.refine_points is None else self.refine_points
+        return sw.SweepPlan(tuple(self.cases() if cases is None else cases), self.loads_N, self.direction,
+                            grid_Hz=self.grid_Hz or sw.DEFAULT_GRID_HZ, refine_points=refine,
+                            config=self.run_config(sw.SWEEP_CONFIG) if config is None else config,
+                            chunk_points=chunk_points, settling=self.settling() if settling == "spec" else settling)
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SweepSpec(SpecSettings):
