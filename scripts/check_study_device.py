@@ -123,6 +123,7 @@ def main(argv=None) -> int:
         ap.error("--tol must be >= 0")
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    import jaxworm.parallel.workers  # noqa: F401  (no GPU preallocation here: the workers share the GPU)
     from jaxworm.engine import xla_flags
 
     xla_flags.configure()
