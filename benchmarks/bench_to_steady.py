@@ -125,6 +125,7 @@ def main(argv=None) -> int:
               "steps": float(np.mean(steps)), "steps_per_s": r["steps_per_s"], "compile_s": r["compile_s"],
               "load_average": mc.load_now()}
     v_engine = r["speed_m_per_s"][: len(points)]
+    t_engine = (steps * dts)[: len(points)]  # the first worker's first runs are the points, in order
     print(f"engine, steady start: {sims} runs in {r['run_s']:.3f} s ({engine['per_point_s'] * 1e3:.3f} ms a point, "
           f"{engine['steps']:.3g} steps and {engine['simulated_s']:.3f} s simulated a point on average, "
           f"{engine['steps_per_s']:.3g} steps/s)", flush=True)
@@ -134,7 +135,7 @@ def main(argv=None) -> int:
     kw = dict(method=method, rtol=rtol, atol_scale=rtol / reference.DEFAULT_RTOL, stack_load="face")
     reference.simulate_reference(models[0], points[0][1], points[0][2], n_periods=4, n_measure=2, **kw)  # warm-up
     rows = []
-    for (d, load, f), p, v_eng in zip(points, models, v_engine, strict=True):
+    for (d, load, f), p, v_eng, t_eng in zip(points, models, v_engine, t_engine, strict=True):
         tau = float(coupler_time_constant(derive(jaxworm.PROTOTYPE, direction_weight(d))))
         n_long = int(np.ceil(taus * tau * f)) + n_measure
         long = reference.simulate_reference(p, load, f, n_periods=n_long, n_measure=n_measure, **kw)
@@ -144,14 +145,19 @@ def main(argv=None) -> int:
         rows.append({"point": f"{d} {load:g} N {f:g} Hz", "frequency_Hz": f, "tau_s": tau, "long_periods": n_long,
                      "long_wall_s": long.wall_s, "v_inf_m_per_s": v_inf,
                      "long_residual": mc.speed_error(v_prev, v_inf), "engine_m_per_s": v_eng,
-                     "engine_error": mc.speed_error(v_eng, v_inf), "_pos": pos, "_p": p, "_load": load})
+                     "engine_error": mc.speed_error(v_eng, v_inf), "engine_simulated_s": float(t_eng),
+                     "_pos": pos, "_p": p, "_load": load})
         print(f"reference {d} {load:g} N {f:g} Hz: {n_long} periods ({taus:g} tau) in {long.wall_s:.1f} s, steady "
               f"{1e3 * v_inf:.6f} mm/s (residual {rows[-1]['long_residual']:.1e}); engine {1e3 * v_eng:.6f} mm/s, "
               f"error {rows[-1]['engine_error']:.2e}", flush=True)
     tol = max(row["engine_error"] for row in rows)
+    curves = []
     for row in rows:
         f = row["frequency_Hz"]
-        k = settle_periods(row.pop("_pos"), f, n_measure, row["v_inf_m_per_s"], tol)
+        pos = row.pop("_pos")
+        window = (pos[n_measure:] - pos[:-n_measure]) * f / n_measure  # the speed of every window, by its end
+        curves.append((np.arange(n_measure, pos.size) / f, [mc.speed_error(v, row["v_inf_m_per_s"]) for v in window]))
+        k = settle_periods(pos, f, n_measure, row["v_inf_m_per_s"], tol)
         p, load = row.pop("_p"), row.pop("_load")
         reached = k is not None
         k = row["long_periods"] if k is None else k
@@ -215,8 +221,34 @@ def main(argv=None) -> int:
           f"average ({engine['steps_per_s']:.3g} design-steps/s over both workers; load average "
           f"{engine['load_average']} after).", ""]
     (args.out_dir / f"to_steady{suffix}.md").write_text("\n".join(md))
-    print(f"wrote {args.out_dir / f'to_steady{suffix}.csv'} and .md")
+    _figure(args.out_dir / f"to_steady{suffix}.png", rows, curves, tol, f"{method} rtol {rtol:g}")
+    print(f"wrote {args.out_dir / f'to_steady{suffix}.csv'}, .md and .png")
     return 0
+
+
+def _figure(path: Path, rows: list[dict], curves: list, tol: float, setting: str) -> None:
+    """Each point's reference speed error over its run (by the end of each window) beside the engine's."""
+    import matplotlib
+    import numpy as np
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for row, (t, err) in zip(rows, curves, strict=True):
+        line, = ax.semilogy(t, np.maximum(err, 1e-8), lw=1.2, label=f"{row['point']}: solve_ivp")
+        ax.plot(row["engine_simulated_s"], max(row["engine_error"], 1e-8), "o", color=line.get_color(), ms=7)
+        ax.axvline(row["reference_simulated_s"], color=line.get_color(), lw=0.8, ls=":")
+    ax.axhline(tol, color="k", lw=0.8, ls="--", label=f"tolerance: the engine's largest error ({tol:.2g})")
+    ax.plot([], [], "o", color="0.4", label="engine, steady start (simulated time of its run)")
+    ax.set_xlabel("simulated time from the start (s); v_inf is each run's last window, so its error ends at 0")
+    ax.set_ylabel("speed error against the steady speed")
+    ax.set_title(f"Time to the steady speed: {setting} integrating the start-up, the engine's steady start", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
