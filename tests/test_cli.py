@@ -108,3 +108,6 @@ def test_performance_where_no_load_gives_a_usable_run(tmp_path, capsys):
     assert df["speed_mm_s"].isna().all() and (df["status"] != "ok").all()
     assert out.with_suffix(".png").exists()
     assert "no load gave a usable run" in capsys.readouterr().out
+    curve = tmp_path / "curve.csv"
+    assert main(["curve", "--loads", "1e7", "--frequencies", "100", *QUICK, "--out", str(curve)]) == 0
+    assert "1 of 1 points not ok (nan: see the status column)" in capsys.readouterr().out

@@ -206,9 +206,19 @@ def cmd_curve(args) -> int:
     df = _frame(res, args.direction, ["frequency_Hz"])
     outputs.write_frame(args.out, df)
     png = outputs.write_with(args.out.with_suffix(".png"), lambda tmp: plotting.speed_frequency(df, tmp))
-    print(f"{len(df)} operating points in {time.perf_counter() - t0:.1f} s (dt up to {np.max(res['dt_s']):.3g} s); "
-          f"wrote {args.out} and {png}")
+    print(f"{len(df)} operating points in {time.perf_counter() - t0:.1f} s (dt up to {np.max(res['dt_s']):.3g} s)"
+          f"{_not_ok(df['status'], 'points')}; wrote {args.out} and {png}")
     return 0
+
+
+def _not_ok(status, what: str) -> str:
+    """``"; k of n WHAT not ok (names: see the status column)"``, or nothing when every status is ok."""
+    status = np.asarray(status)
+    bad = status != "ok"
+    if not bad.any():
+        return ""
+    names = ", ".join(sorted(set(status[bad])))
+    return f"; {int(bad.sum())} of {status.size} {what} not ok ({names}: see the status column)"
 
 
 #: Frequencies the performance command's refinement adds around each coarse peak
@@ -258,8 +268,4 @@ def _performance_line(loads, status, summ) -> str:
         out += f"stall load {summ['stall_load_N']:.0f} N"
     else:
         out += f"no stall up to {float(np.max(loads)):g} N"
-    bad = status != "ok"
-    if bad.any():
-        names = ", ".join(sorted(set(status[bad])))
-        out += f"; {int(bad.sum())} of {status.size} loads not ok ({names}: see the status column)"
-    return out
+    return out + _not_ok(status, "loads")
