@@ -338,3 +338,32 @@ def test_traced_step_counts_and_record_steps_match_the_scan():
         scan = jax.jit(jax.vmap(lambda d, f, w, c=c: run(d, f, w, c)))(designs, freq, load)  # a static count
         for a, x in zip(scan, shared, strict=True):
             assert np.array_equal(np.asarray(a[i]), np.asarray(x[i]))
+
+
+def test_saltelli_design_on_scrambled_sobol_points():
+    """A and B are the two halves of one 2d-dimensional scrambled Sobol' sample: together they are
+    balanced (every one of the 2^k boxes of each pair of dimensions' 1/2 x 1/2 grid holds n/4
+    points), each AB_i is A with B's column i; n must be a power of two."""
+    from jaxworm.studies import sensitivity as sa
+
+    n = 64
+    bounds = {"coupler_wire_diameter": (1.0, 2.0), "housing_thickness": (1.0, 2.0), "nut_diameter": (1.0, 2.0)}
+    rows, names = sa.saltelli_design(n, bounds, seed=5)
+    rows = rows - 1.0  # the unit cube
+    d = len(bounds)
+    a, b = rows[:n], rows[n:2 * n]
+    u = np.concatenate([a, b], axis=1)
+    for i in range(2 * d):
+        for j in range(i + 1, 2 * d):
+            counts = np.histogram2d(u[:, i], u[:, j], bins=2, range=[[0, 1], [0, 1]])[0]
+            assert (counts == n // 4).all(), (i, j, counts)
+    for i in range(d):
+        ab = rows[(2 + i) * n:(3 + i) * n]
+        np.testing.assert_array_equal(np.delete(ab, i, axis=1), np.delete(a, i, axis=1))
+        np.testing.assert_array_equal(ab[:, i], b[:, i])
+    with pytest.raises(ValueError, match="power of two"):
+        sa.saltelli_design(48, bounds)
+    with pytest.raises(ValueError, match="power of two"):
+        sa.SensitivityPlan(samples=48)
+    lhs, _ = sa.saltelli_design(48, bounds, kind="lhs")  # the Latin hypercubes take any n
+    assert lhs.shape == (48 * (d + 2), d)

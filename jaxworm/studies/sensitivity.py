@@ -5,7 +5,9 @@ Beyond the paper's one-factor-at-a-time study: all eight continuous factors vary
 * :func:`sample_factors` draws ``n`` designs on a Latin hypercube (:func:`jaxworm.studies.sampling.sample`:
   every factor stratified into ``n`` equal bins, McKay et al. 1979), on the ranges of :data:`DEFAULT_BOUNDS`.
 * :func:`saltelli_design` builds the matrices A, B and the n x d "A with column i from B" designs of
-  Saltelli's scheme (A and B independent Latin hypercubes); :func:`sobol_indices` estimates the
+  Saltelli's scheme, A and B the two halves of one 2d-dimensional scrambled Sobol' sample (Saltelli
+  et al. 2010, section 3; n a power of two), or two independent Latin hypercubes
+  (``kind="lhs"``); :func:`sobol_indices` estimates the
   first-order index S_i (Saltelli et al. 2010, Eq. (b) of their Table 2) and the total index S_Ti
   (Jansen 1999) of any output, with bootstrap confidence intervals.
 
@@ -57,8 +59,15 @@ def sample_factors(n: int, bounds: dict | None = None, seed: int = 0) -> dict[st
     return {name: x[:, j] for j, name in enumerate(bounds)}
 
 
-def saltelli_design(n: int, bounds: dict | None = None, seed: int = 0) -> tuple[np.ndarray, list[str]]:
-    """The n (d + 2) factor rows of Saltelli's scheme, stacked [A; B; AB_1; ...; AB_d], and the names."""
+def saltelli_design(n: int, bounds: dict | None = None, seed: int = 0,
+                    kind: str = "sobol") -> tuple[np.ndarray, list[str]]:
+    """The n (d + 2) factor rows of Saltelli's scheme, stacked [A; B; AB_1; ...; AB_d], and the names.
+
+    ``kind="sobol"`` (default): A and B are the first and last d columns of one scrambled Sobol'
+    sample of 2d dimensions (``n`` a power of two; ValueError naming the nearest otherwise), whose
+    points fill the space more evenly than independent draws; ``kind="lhs"``: two independent Latin
+    hypercubes from one generator.
+    """
     bounds = DEFAULT_BOUNDS if bounds is None else bounds
     unknown = set(bounds) - set(CONTINUOUS_FACTORS)
     if unknown:
@@ -66,10 +75,16 @@ def saltelli_design(n: int, bounds: dict | None = None, seed: int = 0) -> tuple[
     for name, (lo, hi) in bounds.items():
         if not (0.0 < lo < hi):
             raise ValueError(f"bounds of {name} must satisfy 0 < low < high, got ({lo}, {hi})")
-    rng = np.random.default_rng(seed)
     d = len(bounds)
-    a = sample("lhs", n, list(bounds.values()), rng)  # two independent draws from one generator
-    b = sample("lhs", n, list(bounds.values()), rng)
+    if kind == "sobol":
+        ab = sample("sobol", n, list(bounds.values()) * 2, seed)
+        a, b = ab[:, :d], ab[:, d:]
+    elif kind == "lhs":
+        rng = np.random.default_rng(seed)
+        a = sample("lhs", n, list(bounds.values()), rng)  # two independent draws from one generator
+        b = sample("lhs", n, list(bounds.values()), rng)
+    else:
+        raise ValueError(f"unknown kind of Saltelli design {kind!r}; use 'sobol' or 'lhs'")
     blocks = [a, b]
     for i in range(d):
         ab = a.copy()
@@ -146,6 +161,10 @@ class SensitivityPlan:
     def __post_init__(self):
         if self.samples < MIN_SOBOL_SAMPLES:
             raise ValueError(f"Sobol indices need at least {MIN_SOBOL_SAMPLES} base samples, got {self.samples}")
+        if self.samples & (self.samples - 1):
+            lower = 1 << (int(self.samples).bit_length() - 1)
+            raise ValueError(f"the base samples are scrambled Sobol' points and must number a power of two, "
+                             f"got {self.samples}; use {lower} or {2 * lower}")
         object.__setattr__(self, "loads_N", tuple(map(float, self.loads_N)))
         object.__setattr__(self, "grid_Hz", tuple(map(float, self.grid_Hz)))
 
