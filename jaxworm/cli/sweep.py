@@ -433,8 +433,8 @@ def register(sub) -> None:
                        "power density at each load; write DIR/sensitivity.csv, samples.csv and sensitivity.png.")
     p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="folder for the results")
     p.add_argument("--samples", type=positive_int, default=sa.DEFAULT_SAMPLES, metavar="N",
-                   help=f"base sample size N (designs = N x 10; default {sa.DEFAULT_SAMPLES}: about 3 minutes on two "
-                   "idle cores)")
+                   help=f"base sample size N, a power of two (scrambled Sobol' points; designs = N x 10; default "
+                   f"{sa.DEFAULT_SAMPLES}: about 3 minutes on two idle cores)")
     p.add_argument("--loads", type=loads_arg, default=sa.DEFAULT_LOADS_N, metavar="LIST",
                    help=f"loads in N (default {number_text(sa.DEFAULT_LOADS_N)})")
     p.add_argument("--frequencies", type=frequencies_arg, default=None, metavar="LIST",
