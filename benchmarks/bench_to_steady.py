@@ -74,15 +74,26 @@ def parse(argv):
     return args
 
 
-def settle_periods(positions, frequency_Hz: float, n_measure: int, v_inf: float, tol: float) -> int | None:
-    """Fewest periods after which every window of ``n_measure`` periods of a run (its output position at
-    each period end, ``positions[0..N]``) gives a speed within ``tol`` of ``v_inf`` (relative, as
-    :func:`_machine.speed_error`); None if even the last window is not."""
+def window_errors(positions, frequency_Hz: float, n_measure: int, v_inf: float):
+    """The speed error (relative, as :func:`_machine.speed_error`) against ``v_inf`` of every window of
+    ``n_measure`` periods of a run (its output position at each period end, ``positions[0..N]``), and
+    the period each window ends at (``n_measure..N``)."""
     import numpy as np
 
     pos = np.asarray(positions, float)
     speeds = (pos[n_measure:] - pos[:-n_measure]) * frequency_Hz / n_measure  # window ending at period j
-    err = np.array([mc.speed_error(v, v_inf) for v in speeds])
+    return np.arange(n_measure, pos.size), np.array([mc.speed_error(v, v_inf) for v in speeds])
+
+
+def settle_periods(positions, frequency_Hz: float, n_measure: int, v_inf: float, tol: float) -> int | None:
+    """Fewest periods after which every window of ``n_measure`` periods of a run (see
+    :func:`window_errors`) gives a speed within ``tol`` of ``v_inf``; None if even the last window is not."""
+    return _settled_after(window_errors(positions, frequency_Hz, n_measure, v_inf)[1], n_measure, tol)
+
+
+def _settled_after(err, n_measure: int, tol: float) -> int | None:
+    import numpy as np
+
     bad = np.nonzero(err > tol)[0]
     if bad.size == 0:
         return n_measure
@@ -154,10 +165,9 @@ def main(argv=None) -> int:
     curves = []
     for row in rows:
         f = row["frequency_Hz"]
-        pos = row.pop("_pos")
-        window = (pos[n_measure:] - pos[:-n_measure]) * f / n_measure  # the speed of every window, by its end
-        curves.append((np.arange(n_measure, pos.size) / f, [mc.speed_error(v, row["v_inf_m_per_s"]) for v in window]))
-        k = settle_periods(pos, f, n_measure, row["v_inf_m_per_s"], tol)
+        ends, err = window_errors(row.pop("_pos"), f, n_measure, row["v_inf_m_per_s"])
+        curves.append((ends / f, err))
+        k = _settled_after(err, n_measure, tol)
         p, load = row.pop("_p"), row.pop("_load")
         reached = k is not None
         k = row["long_periods"] if k is None else k

@@ -42,10 +42,8 @@ def sample(kind: str, n: int, bounds, seed: int | np.random.Generator = 0) -> np
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
         raise ValueError(f"the number of points must be a positive integer, got {n!r}")
     n = int(n)
-    if kind == "sobol" and n & (n - 1):
-        lower = 1 << (n.bit_length() - 1)
-        raise ValueError(f"Sobol' points must number a power of two (the sequence's balance), got {n}; "
-                         f"use {lower} or {2 * lower}")
+    if kind == "sobol":
+        check_sobol_count(n)
     box = np.asarray(bounds, dtype=float)
     if box.ndim != 2 or box.shape[1] != 2 or box.shape[0] < 1:
         raise ValueError(f"bounds must be one (low, high) pair per dimension, got shape {box.shape}")
@@ -61,6 +59,15 @@ def sample(kind: str, n: int, bounds, seed: int | np.random.Generator = 0) -> np
     else:
         u = qmc.LatinHypercube(d, seed=seed).random(n)
     return lo + u * (hi - lo)
+
+
+def check_sobol_count(n: int, what: str = "Sobol' points") -> None:
+    """Raise ValueError unless ``n`` (a positive integer) is a power of two, the sizes at which a Sobol'
+    sequence keeps its balance; the message names ``what`` and the two nearest powers."""
+    if n & (n - 1):
+        lower = 1 << (int(n).bit_length() - 1)
+        raise ValueError(f"{what} must number a power of two (the sequence's balance), got {n}; "
+                         f"use {lower} or {2 * lower}")
 
 
 def unit_box(d: int) -> list[tuple[float, float]]:

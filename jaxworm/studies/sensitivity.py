@@ -30,7 +30,7 @@ import numpy as np
 from jaxworm.engine.simulate import LIGHT_GRID_HZ, RunConfig
 from jaxworm.physics.factors import CONTINUOUS_FACTORS
 
-from .sampling import sample
+from .sampling import check_sobol_count, sample
 from .sweep import DEFAULT_SETTLING, STATUS_NAMES, SWEEP_CONFIG, Case, Settling, SweepPlan, run_plan
 
 #: Sampling range of every factor (multiplication factors on the prototype): wide, inside every
@@ -161,10 +161,7 @@ class SensitivityPlan:
     def __post_init__(self):
         if self.samples < MIN_SOBOL_SAMPLES:
             raise ValueError(f"Sobol indices need at least {MIN_SOBOL_SAMPLES} base samples, got {self.samples}")
-        if self.samples & (self.samples - 1):
-            lower = 1 << (int(self.samples).bit_length() - 1)
-            raise ValueError(f"the base samples are scrambled Sobol' points and must number a power of two, "
-                             f"got {self.samples}; use {lower} or {2 * lower}")
+        check_sobol_count(self.samples, "the base samples, scrambled Sobol' points,")
         object.__setattr__(self, "loads_N", tuple(map(float, self.loads_N)))
         object.__setattr__(self, "grid_Hz", tuple(map(float, self.grid_Hz)))
 
