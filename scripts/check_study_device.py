@@ -70,17 +70,13 @@ def compare_rows(reference: list[dict], other: list[dict], tol: float) -> dict:
 
 def study_plan():
     """The nine paper figures' sweeps as one plan, with each spec's own run settings (as ``jaxworm study``)."""
-    import dataclasses
-
     from jaxworm.studies import sweep as sw
-    from jaxworm.studies.sweep_spec import paper_specs
+    from jaxworm.studies.sweep_spec import paper_specs, study_plans
 
-    specs = paper_specs(None)
-    plans = {dataclasses.replace(spec.plan(), cases=()) for spec in specs}  # one batched run, as the study's
-    if len(plans) != 1:
+    pairs = study_plans(paper_specs(None))  # one batched run, as the study's
+    if len(pairs) != 1:
         raise SystemExit("the paper's specs no longer share one set of run settings: compare them one by one")
-    settings = plans.pop()
-    return dataclasses.replace(settings, cases=tuple(c for spec in specs for c in spec.cases())), sw
+    return pairs[0][0], sw
 
 
 def run_once(plan, sw, workers, cpu_only: bool) -> dict:

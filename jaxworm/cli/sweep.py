@@ -247,8 +247,7 @@ def _report(res, wall, out) -> None:
 
 def cmd_study(args) -> int:
     from jaxworm.studies import budget
-    from jaxworm.studies import sweep as sw
-    from jaxworm.studies.sweep_spec import paper_specs
+    from jaxworm.studies.sweep_spec import paper_specs, study_plans
 
     t0 = time.perf_counter()
     specs = paper_specs(args.specs)
@@ -256,12 +255,8 @@ def cmd_study(args) -> int:
     _check_specs(specs)
     # one batched run per group of specs that share loads, direction and run settings (the paper's
     # nine share them all, so this is one run)
-    groups: dict[sw.SweepPlan, list] = {}
-    for spec in specs:
-        settings = dataclasses.replace(_spec_plan(args, spec), cases=())
-        groups.setdefault(settings, []).append(spec)
-    plans = [dataclasses.replace(settings, cases=tuple(c for spec in members for c in spec.cases()))
-             for settings, members in groups.items()]
+    pairs = study_plans(specs, lambda spec: _spec_plan(args, spec))
+    plans, groups = [plan for plan, _ in pairs], [members for _, members in pairs]
     # the workers start first: they import jax and load their kernels while the budget is checked and
     # the points are laid out here (~2 s each, side by side)
     with _workers_for(args, plans[0]) as pool:
@@ -297,7 +292,7 @@ def _run_study(args, specs, plans, groups, out, pool, t0) -> int:
     with st.locked(chunks):  # one study into this folder at a time, until its last file is written
         _warn_geometry(specs)
         tables, titles, total_steps, compute_s, workers, stores = {}, {}, 0, 0.0, 1, []
-        for g, (plan, members) in enumerate(zip(plans, groups.values(), strict=True)):
+        for g, (plan, members) in enumerate(zip(plans, groups, strict=True)):
             store = chunks / f"group{g}"
             stores.append(store)
             if args.fresh:

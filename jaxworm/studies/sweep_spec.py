@@ -520,6 +520,19 @@ def find_spec(name_or_path: str | Path) -> Path:
                     f"{', '.join(spec_names())})")
 
 
+def study_plans(specs, plan_of=None) -> list[tuple]:
+    """The specs grouped into one batched run per set of run settings they share (loads, direction,
+    frequencies, run config, settling): ``(plan, members)`` pairs, each plan holding its members'
+    cases in order. ``plan_of(spec)`` gives a spec's plan (default :meth:`SpecSettings.plan`); the
+    paper's nine share every setting, so they make one run."""
+    plan_of = (lambda spec: spec.plan()) if plan_of is None else plan_of
+    groups: dict = {}
+    for spec in specs:
+        groups.setdefault(dataclasses.replace(plan_of(spec), cases=()), []).append(spec)
+    return [(dataclasses.replace(settings, cases=tuple(c for spec in members for c in spec.cases())), members)
+            for settings, members in groups.items()]
+
+
 def paper_specs(folder: str | Path | None = None) -> list[SweepSpec]:
     """The nine paper-figure specs, in figure order."""
     folder = default_spec_dir() if folder is None else Path(folder)
