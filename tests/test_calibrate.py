@@ -37,6 +37,26 @@ def test_recovers_within_errors_with_noise(clean):
     assert 0.005 < res["rms_mm_s"] < 0.2  # the noise, not a misfit
 
 
+def test_standard_errors_need_more_rows_than_parameters():
+    # one row, one parameter: the fit can be exact, and its residual says nothing of the parameter's error
+    one = cal.synthetic_data(TRUTH, [300.0], [140.0], config=CFG)
+    res = cal.fit(one, params=PARAMS[:1], config=CFG, iterations=6)
+    assert res["dof"] == 0
+    assert np.isnan(res["std_error_rel"][PARAMS[0]])  # not 0 %: nothing is known of it
+    assert res["at_bound"] == {}
+
+
+def test_a_parameter_held_at_its_bound_is_named_and_gets_no_error(clean):
+    # the truth's bond layers are 1.3 x the start's: bounds of 0.9..1.1 x hold the fit at the upper one
+    p = PARAMS[1]
+    res = cal.fit(clean, params=(p,), config=CFG, iterations=6, lower=0.9, upper=1.1)
+    assert res["fitted"][p] == pytest.approx(1.1 * getattr(P, p), rel=1e-9)
+    assert res["at_bound"] == {p: "upper"}
+    assert np.isnan(res["std_error_rel"][p])  # the data would move it further: no local error applies
+    free = cal.fit(clean, params=(p,), config=CFG, iterations=6)
+    assert free["at_bound"] == {} and np.isfinite(free["std_error_rel"][p]) and free["dof"] == clean.load_N.size - 1
+
+
 def test_csv_round_trip_and_errors(tmp_path, clean):
     path = tmp_path / "d.csv"
     cal.write_data(path, clean)
@@ -70,6 +90,23 @@ def test_calibrate_cli(tmp_path):
     res = json.loads(out.read_text())
     assert res["fitted"]["husm_free_speed_rpm"] == pytest.approx(90.0, rel=0.02)
     assert main(["calibrate", "--data", str(tmp_path / "missing.csv")]) == 2
+
+
+def test_calibrate_cli_says_what_the_fit_cannot_tell(tmp_path, capsys):
+    import json
+
+    from jaxworm.cli import main
+
+    data = tmp_path / "one.csv"
+    cal.write_data(data, cal.synthetic_data(TRUTH, [300.0], [140.0], config=CFG))
+    out = tmp_path / "fit.json"
+    rc = main(["calibrate", "--data", str(data), "--params", "husm_free_speed_rpm", "--iterations", "3",
+               "--screen", "0", "--starts", "1", "--settle", "0.05", "--measure-periods", "2", "--out", str(out)])
+    assert rc == 0
+    cap = capsys.readouterr()
+    assert "std. error undetermined" in cap.out and "no degree of freedom" in cap.err
+    res = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in a JSON file"))
+    assert res["std_error_rel"]["husm_free_speed_rpm"] is None and res["dof"] == 0
 
 
 def test_runs_counts_every_simulated_run(clean, monkeypatch):

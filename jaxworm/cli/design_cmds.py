@@ -319,7 +319,8 @@ def _optimize(args) -> int:
     res = opt.optimize_all(problem, iterations=args.iterations, learning_rate=args.lr, sweep_factors=budgets,
                            seed=args.seed, screen=args.screen, log=log, done=dict(done), on_material=keep)
     res["seconds"] = time.perf_counter() - t
-    outputs.write_text(args.out, json.dumps(res, indent=1, default=_json_default))  # the result, then its figure
+    # the result, then its figure
+    outputs.write_text(args.out, json.dumps(_strict_json(res), indent=1, default=_json_default, allow_nan=False))
     plot = args.plot or args.out.with_suffix(".png")
     outputs.write_with(plot, lambda tmp: optimize_path(res, tmp))
     partial.unlink(missing_ok=True)  # every output is written: the finished materials are no longer needed
@@ -436,6 +437,7 @@ def _check_runs(args, frequencies, design, cfg, n_rows: int, directions, *, fit:
 
 def _calibrate(args) -> int:
     import jaxworm
+    from jaxworm.engine.observables import STATUS_NAMES
     from jaxworm.io import outputs
     from jaxworm.studies import calibrate as cal
 
@@ -476,19 +478,46 @@ def _calibrate(args) -> int:
         print(f"start {i}: rms {st['rms_mm_s']:.4f} mm/s from " + " ".join(f"{p}={st['start'][p]:.4g}" for p in params))
     print(f"\nfitted ({len(data.load_N)} rows, rms residual {res['rms_mm_s']:.4f} mm/s, {res['seconds']:.0f} s):")
     for p in params:
-        print(f"  {p:32s} {res['fitted'][p]:.6g}  (start {res['start'][p]:.6g}, "
-              f"std. error {100 * res['std_error_rel'][p]:.2f} %)")
+        print(f"  {p:32s} {res['fitted'][p]:.6g}  (start {res['start'][p]:.6g}, {_fit_error_text(res, p)})")
+    for p, side in res["at_bound"].items():
+        print(f"note: {p} ended on its {side} bound ({res['fitted'][p] / res['start'][p]:.3g} x its start): the "
+              "data would take it further, so it is not determined; widen the bound by changing its --start",
+              file=sys.stderr)
+    if res["dof"] <= 0:
+        print(f"note: {len(data.load_N)} rows for {len(params) - len(res['at_bound'])} free parameter(s) leave no "
+              "degree of freedom: the residual cannot tell the errors; add rows", file=sys.stderr)
     print("correlations:")
     for p, row in zip(params, res["correlation"]):
         print(f"  {p:32s} " + " ".join(f"{c:6.2f}" for c in row))
     print("residuals (mm/s):")
     for r in res["residuals"]:
+        note = "" if r["status"] == 0 else f"  (model run {STATUS_NAMES[int(r['status'])]})"
         print(f"  {r['direction']} {r['load_N']:6.0f} N {r['frequency_Hz']:6.0f} Hz  data {r['speed_mm_s']:.4f}  "
-              f"model {r['model_mm_s']:.4f}  residual {r['residual_mm_s']:+.4f}")
+              f"model {r['model_mm_s']:.4f}  residual {r['residual_mm_s']:+.4f}{note}")
     if args.out is not None:
-        outputs.write_text(args.out, json.dumps(res, indent=1, default=_json_default))
+        outputs.write_text(args.out, json.dumps(_strict_json(res), indent=1, default=_json_default, allow_nan=False))
         print(f"wrote {args.out}")
     return 0
+
+
+def _fit_error_text(res, p) -> str:
+    se = res["std_error_rel"][p]
+    if p in res["at_bound"]:
+        return f"on its {res['at_bound'][p]} bound: no std. error"
+    if not np.isfinite(se):
+        return "std. error undetermined"
+    return f"std. error {100 * se:.2f} %"
+
+
+def _strict_json(x):
+    """``x`` with every non-finite float as None (JSON has no NaN: a standard parser refuses it)."""
+    if isinstance(x, dict):
+        return {k: _strict_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict_json(v) for v in x]
+    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
+        return None
+    return x
 
 
 def _pareto(args) -> int:

@@ -142,7 +142,9 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
     ``screen_span`` times the start either way (plain runs) and LM runs from the ``starts`` best
     points found (the start included); the lowest minimum wins. Returns the fitted values, standard
     errors, correlations, residuals, the iteration log of the winning start, every start's end and
-    ``runs``, the simulated runs in all (screening, Jacobians and trial steps).
+    ``runs``, the simulated runs in all (screening, Jacobians and trial steps). ``at_bound`` names the
+    parameters that end on a bound and ``dof`` is the rows less the parameters not on one: a
+    parameter on a bound, and every parameter when ``dof`` is 0, gets no standard error (NaN).
     """
     from jaxworm.physics.prototype import PROTOTYPE
 
@@ -202,20 +204,19 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
         ends.append(out)
     best = min(ends, key=lambda e: e["cost"])
     q, resid, J, status, history, cost = (best[key] for key in ("q", "resid", "J", "status", "history", "cost"))
-    dof = max(n - k, 1)
-    s2 = cost / dof
-    try:
-        cov = s2 * np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        cov = np.full((k, k), np.nan)
+    at_bound = _at_bounds(q, log_lo, log_hi, params)
+    cov, dof = _covariance(J, cost, n, [p not in at_bound for p in params])
     se_log = np.sqrt(np.clip(np.diag(cov), 0, None))
-    corr = cov / np.outer(se_log, se_log) if np.all(se_log > 0) else np.full((k, k), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se_log, se_log)
     values = np.exp(q)
     return {
         "params": list(params),
         "start": dict(zip(params, p_start.tolist())),
         "fitted": dict(zip(params, values.tolist())),
         "std_error_rel": dict(zip(params, se_log.tolist())),  # standard error of log(value) ~ relative
+        "dof": dof,
+        "at_bound": at_bound,
         "correlation": corr.tolist(),
         "rms_mm_s": float(np.sqrt(cost / n)),
         "residuals": [{"direction": str(d), "load_N": float(ld), "frequency_Hz": float(f), "speed_mm_s": float(v),
@@ -231,6 +232,41 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
         "n_steps": n_steps,
         "runs": runs,
     }
+
+
+def _at_bounds(q, log_lo, log_hi, params) -> dict:
+    """{parameter: "lower" | "upper"} for each log parameter that ends on a bound (every step is clipped
+    to the bounds, so a parameter the data push past one sits on it)."""
+    tol = 1e-9 * np.maximum(1.0, np.abs(q))
+    out = {}
+    for p, qi, lo, hi, t in zip(params, q, log_lo, log_hi, tol):
+        if qi <= lo + t:
+            out[p] = "lower"
+        elif qi >= hi - t:
+            out[p] = "upper"
+    return out
+
+
+def _covariance(J, cost: float, n: int, free) -> tuple[np.ndarray, int]:
+    """Covariance of the log parameters, (J_f^T J_f)^-1 s^2 over the ``free`` ones, and its degrees of freedom.
+
+    A parameter held on a bound is not estimated there (the data would move it further; the local
+    curvature says nothing of where it would end), so it gets no error and takes no degree of
+    freedom; s^2 = cost / (n - free parameters) needs more rows than free parameters, else every
+    error is undetermined (NaN) rather than the 0 an exact fit of too few rows would give.
+    """
+    k = J.shape[1]
+    free = np.asarray(free, bool)
+    dof = int(n - free.sum())
+    cov = np.full((k, k), np.nan)
+    if dof > 0 and free.any():
+        Jf = J[:, free]
+        try:
+            inv = np.linalg.inv(Jf.T @ Jf)
+        except np.linalg.LinAlgError:  # a parameter the data do not see
+            return cov, dof
+        cov[np.ix_(free, free)] = cost / dof * inv
+    return cov, dof
 
 
 # Why not scipy.optimize.least_squares: it was tried for this bounded fit (trust-region reflective,

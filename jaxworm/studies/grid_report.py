@@ -140,12 +140,17 @@ def _side(x: float) -> str:
     return "kept"
 
 
+def _number(x) -> float:
+    """A JSON number, NaN for a missing one or a null (how a result file writes a value it has not)."""
+    return float("nan") if x is None else float(x)
+
+
 def compare_with_optimum(frame, optimum: dict) -> dict:
     """The grid's best at the optimum's load beside a ``jaxworm optimize`` result (its parsed JSON)."""
     opt = optimum.get("optimum") or {}
     if not opt or "factors" not in opt:
         raise ValueError("the optimisation result has no 'optimum' with 'factors'")
-    load = float(optimum.get("problem", {}).get("load_N", opt.get("load_N", float("nan"))))
+    load = _number(optimum.get("problem", {}).get("load_N", opt.get("load_N")))
     ok = _ok(frame)
     at = ok[np.isclose(ok["load_N"].to_numpy(float), load)]
     if at.empty:
@@ -163,7 +168,7 @@ def compare_with_optimum(frame, optimum: dict) -> dict:
                            "same_side": _side(g) == _side(o), "optimum_inside_grid": bool(lo - 1e-9 <= o <= hi + 1e-9),
                            "grid_min": lo, "grid_max": hi})
     pd_grid = float(best[RESPONSE])
-    pd_opt = float(opt.get("power_density_W_per_kg", float("nan")))
+    pd_opt = _number(opt.get("power_density_W_per_kg"))
     agree = sum(r["same_side"] for r in per_factor)
     same_mat = at[at["tube_material"].astype(str) == opt_material] if "tube_material" in at.columns else at
     pd_same_mat = float(same_mat[RESPONSE].max()) if len(same_mat) else float("nan")
