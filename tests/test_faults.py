@@ -299,3 +299,15 @@ def test_the_code_version_is_a_hash_of_the_sources_and_enters_every_chunk(tmp_pa
     with np.load(s.folder / "chunk_00000.npz") as z:
         assert str(z["__run__"]) == st.run_stamp("run") != st.run_stamp("other")
     s.remove()
+
+
+def test_json_outputs_are_standard_json(tmp_path):
+    # NaN and infinity are not JSON: Python writes them, standard parsers refuse the whole file
+    path = outputs.write_json(tmp_path / "r.json", {"a": float("nan"), "b": [1.0, float("inf"), np.float64("-inf")],
+                                                    "c": np.array([0.5, np.nan]), "d": np.int64(3), "e": "x"})
+
+    def refuse(constant):
+        raise AssertionError(f"{constant} in a JSON file")
+
+    assert json.loads(path.read_text(), parse_constant=refuse) == {"a": None, "b": [1.0, None, None],
+                                                                    "c": [0.5, None], "d": 3, "e": "x"}

@@ -320,7 +320,7 @@ def _optimize(args) -> int:
                            seed=args.seed, screen=args.screen, log=log, done=dict(done), on_material=keep)
     res["seconds"] = time.perf_counter() - t
     # the result, then its figure
-    outputs.write_text(args.out, json.dumps(_strict_json(res), indent=1, default=_json_default, allow_nan=False))
+    outputs.write_json(args.out, res, default=_json_default)
     plot = args.plot or args.out.with_suffix(".png")
     outputs.write_with(plot, lambda tmp: optimize_path(res, tmp))
     partial.unlink(missing_ok=True)  # every output is written: the finished materials are no longer needed
@@ -495,7 +495,7 @@ def _calibrate(args) -> int:
         print(f"  {r['direction']} {r['load_N']:6.0f} N {r['frequency_Hz']:6.0f} Hz  data {r['speed_mm_s']:.4f}  "
               f"model {r['model_mm_s']:.4f}  residual {r['residual_mm_s']:+.4f}{note}")
     if args.out is not None:
-        outputs.write_text(args.out, json.dumps(_strict_json(res), indent=1, default=_json_default, allow_nan=False))
+        outputs.write_json(args.out, res, default=_json_default)
         print(f"wrote {args.out}")
     return 0
 
@@ -507,17 +507,6 @@ def _fit_error_text(res, p) -> str:
     if not np.isfinite(se):
         return "std. error undetermined"
     return f"std. error {100 * se:.2f} %"
-
-
-def _strict_json(x):
-    """``x`` with every non-finite float as None (JSON has no NaN: a standard parser refuses it)."""
-    if isinstance(x, dict):
-        return {k: _strict_json(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_strict_json(v) for v in x]
-    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
-        return None
-    return x
 
 
 def _pareto(args) -> int:

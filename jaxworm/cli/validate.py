@@ -7,9 +7,9 @@ with an absolute floor for points at stall), 0 otherwise.
 
 from __future__ import annotations
 
-import json
 import math
 
+from jaxworm.io import outputs
 from jaxworm.studies import validation
 
 from ._common import Progress, UsageError, add_run_options, check_budget, positive_float, run_config
@@ -102,5 +102,5 @@ def cmd_validate(args) -> int:
     check_budget(args, validation.budget(args.points, config))
     result = validation.compare(args.points, config, method=args.method, rtol=args.rtol, tolerance=args.tolerance,
                                 stack_load=args.stack_load, progress=Progress("validate"))
-    print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
+    print(outputs.json_text(result.to_dict(), indent=2).rstrip() if args.json else format_table(result))
     return 0 if result.passed else 1

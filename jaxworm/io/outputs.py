@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import time
 import uuid
@@ -139,9 +140,28 @@ def write_text(path: str | Path, text: str) -> Path:
     return write_bytes(path, text.encode())
 
 
+def json_safe(x):
+    """``x`` as plain JSON data: numpy scalars and arrays as numbers and lists, every non-finite float as
+    None (JSON has no NaN or infinity: Python writes them, but standard parsers refuse the file)."""
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if hasattr(x, "tolist") and hasattr(x, "dtype"):  # a numpy array or scalar
+        return json_safe(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def json_text(obj, *, indent: int | None = 1, default=None) -> str:
+    """``obj`` as standard JSON (:func:`json_safe`; ``default`` for other objects), one trailing newline."""
+    return json.dumps(json_safe(obj), indent=indent, default=default, allow_nan=False) + "\n"
+
+
 def write_json(path: str | Path, obj, *, indent: int | None = 1, default=None) -> Path:
-    """``obj`` as JSON (one trailing newline)."""
-    return write_text(path, json.dumps(obj, indent=indent, default=default) + "\n")
+    """``obj`` as standard JSON (:func:`json_text`)."""
+    return write_text(path, json_text(obj, indent=indent, default=default))
 
 
 def write_csv_rows(path: str | Path, fieldnames: Iterable[str], rows: Iterable[dict], fmt=None) -> Path:

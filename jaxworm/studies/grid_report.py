@@ -371,6 +371,7 @@ def grid_report(results, out, *, optimum=None, top: int = 10, threshold: float =
     """
     import pandas as pd
 
+    from jaxworm.io import outputs
     from jaxworm.io.tables import provenance, read_table, write_table
 
     source, source_meta = "table", {}
@@ -408,7 +409,7 @@ def grid_report(results, out, *, optimum=None, top: int = 10, threshold: float =
                         ("best_by_material", by_mat)):
         write_table(table, out / f"{name}.csv", meta, float_format="%.6g")
     if comparison is not None:
-        (out / "comparison.json").write_text(json.dumps(comparison, indent=1) + "\n")
+        outputs.write_json(out / "comparison.json", comparison)
     main_effect_figure(effects, out / "main_effects.png")
     if len(inter):
         interaction_figure(inter, out / "interactions.png")
