@@ -48,6 +48,9 @@ FILES = {
     "old.json": "{\"earlier\": true}\n",
     "results/fig11.csv": "an earlier study's table\n",
     "samples_bad/samples.csv": "not,a\n\"samples table\n",
+    "junk.csv": "a,b\n1,2\n",
+    "empty_table.csv": "",
+    "damaged.parquet": "PAR1 not a parquet file",
 }
 
 S = "simulate --load 500 --frequency"
@@ -186,6 +189,17 @@ CASES = [
     ("pareto-no-materials", "pareto --materials , --out {T}/old.csv", "unknown material"),
     ("pareto-missing-optimum", f"{PAR} --optimum {{T}}/nope.json", "not an optimize result"),
     ("pareto-over-budget", f"{PAR} --max-steps 10", "--max-steps"),
+    # grid-report and explore: tables that are not jaxworm's
+    ("report-foreign-table", "grid-report {T}/junk.csv --out {T}/report", "not a grid table"),
+    ("report-empty-table", "grid-report {T}/empty_table.csv --out {T}/report", "cannot read the table"),
+    ("report-damaged-parquet", "grid-report {T}/damaged.parquet --out {T}/report", "cannot read the table"),
+    ("report-missing-table", "grid-report {T}/nope.parquet --out {T}/report", "no such file"),
+    ("report-out-is-file", "grid-report {T}/junk.csv --out {T}/old.csv", "is a file"),
+    ("explore-foreign-table", "explore {T}/junk.csv --out {T}/x.html", "not a jaxworm result table"),
+    ("explore-empty-table", "explore {T}/empty_table.csv --out {T}/x.html", "cannot read the table"),
+    ("explore-damaged-parquet", "explore {T}/damaged.parquet --out {T}/x.html", "damaged.parquet"),
+    # uncertainty
+    ("unc-samples-not-power-of-two", "uncertainty --samples 12 --out {T}/unc", "power of two"),
 ]
 
 
@@ -210,7 +224,7 @@ def workdir(tmp_path, monkeypatch):
 def test_the_table_covers_every_command_with_sixty_cases():
     commands = {line.split()[0] for _, line, _ in CASES}
     assert commands == {"simulate", "curve", "performance", "validate", "sweep", "study", "sensitivity", "grad",
-                        "optimize", "calibrate", "pareto"}
+                        "optimize", "calibrate", "pareto", "grid-report", "explore", "uncertainty"}
     assert len(CASES) >= 60
     assert len({c[0] for c in CASES}) == len(CASES)
 

@@ -68,10 +68,6 @@ def sweep_grid(args, spec, plan, estimate, *, store, workers) -> int:
 def cmd_grid_report(args) -> int:
     from jaxworm.studies import grid_report as gr
 
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"cannot create folder {args.out}: {exc.strerror}") from None
     report = gr.grid_report(args.results, args.out, optimum=args.optimum, top=args.top,
                             threshold=args.threshold)
     print(report.summary())
@@ -109,7 +105,7 @@ def _fraction(text: str) -> float:
 
 
 def register(sub) -> None:
-    from ._common import positive_int
+    from ._common import output_folder, positive_int
 
     p = sub.add_parser("grid-report", help="main effects, interactions and best designs of a multi-factor grid",
                        description="Analyse the table of a multi-factor sweep (jaxworm sweep grid9 --out "
@@ -118,7 +114,8 @@ def register(sub) -> None:
                        "at 500 N beside the gradient optimum of jaxworm optimize. Writes CSVs, figures "
                        "(main_effects.png, interactions.png) and report.md to DIR.")
     p.add_argument("results", type=_existing, metavar="RESULTS", help="grid table (.parquet or .csv)")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the report")
+    p.add_argument("--out", type=output_folder, required=True, metavar="DIR",
+                   help="folder for the report (made once the table is read)")
     p.add_argument("--optimum", type=_existing, default=None, metavar="F.json",
                    help="result of jaxworm optimize to compare with (default: results/optimize/optimize_500N.json "
                    "if it exists)")

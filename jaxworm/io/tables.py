@@ -142,8 +142,8 @@ def read_table(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no such table: {path}")
-    if _check_suffix(path) == ".parquet":
-        frame = pd.read_parquet(path)
-    else:
-        frame = pd.read_csv(path)
+    try:
+        frame = pd.read_parquet(path) if _check_suffix(path) == ".parquet" else pd.read_csv(path)
+    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:  # a damaged or foreign file
+        raise ValueError(f"cannot read the table {path}: {exc}") from None
     return frame, read_metadata(path)
