@@ -37,6 +37,24 @@ def test_simulate_writes_a_time_series_and_a_figure(tmp_path):
     assert df["screw_um"].iloc[-1] > df["screw_um"].iloc[0]  # it moves the load
 
 
+def test_simulate_says_how_big_its_table_is_and_refuses_one_the_disk_cannot_hold(tmp_path, monkeypatch, capsys):
+    import shutil
+    from collections import namedtuple
+
+    out = tmp_path / "sim.csv"
+    args = ["simulate", "--load", "500", "--frequency", "135", "--cycles", "4", "--samples-per-cycle", "50",
+            "--out", str(out)]
+    assert main(args) == 0
+    assert f"{4 * 50} rows" in capsys.readouterr().out
+    size = out.stat().st_size
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**9, 10**9 - size // 4, size // 4))
+    assert main([*args[:-1], str(tmp_path / "big.csv")]) == 2  # a quarter of what the table takes is free
+    err = capsys.readouterr().err
+    assert "free" in err and "--samples-per-cycle" in err, err
+    assert not (tmp_path / "big.csv").exists()
+
+
 def test_curve_columns_and_batch(tmp_path):
     out = tmp_path / "curve.csv"
     assert main(["curve", "--loads", "300,500", "--frequencies", "100:140:40", "--direction", "pull", *QUICK,

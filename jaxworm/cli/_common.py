@@ -150,6 +150,30 @@ def _writable_target(path: Path) -> Path:
     return path
 
 
+def check_disk_space(path: Path, nbytes: float, *, shrink: str) -> None:
+    """Refuse (one line) to write about ``nbytes`` to ``path`` when its file system has less free space
+    (the nearest existing folder's); ``shrink`` says how to ask for less."""
+    import shutil
+
+    folder = path.parent if str(path.parent) else Path(".")
+    while not folder.exists() and folder.parent != folder:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:  # cannot tell: the write itself reports a full disk
+        return
+    if nbytes > free:
+        raise UsageError(f"{path} would take about {size_text(nbytes)}, more than the {size_text(free)} free on "
+                         f"its disk; {shrink}")
+
+
+def size_text(nbytes: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{nbytes:.0f} bytes"
+
+
 def output_path(text: str) -> Path:
     """An output file whose folder exists or can be made, and is writable (nothing is created yet:
     :mod:`jaxworm.io.outputs` makes the folder when it writes)."""

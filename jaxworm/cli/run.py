@@ -14,6 +14,7 @@ from ._common import (
     add_direction,
     add_run_options,
     check_budget,
+    check_disk_space,
     frequencies_arg,
     loads_arg,
     nonnegative_float,
@@ -22,6 +23,7 @@ from ._common import (
     positive_float,
     positive_int,
     run_config,
+    size_text,
 )
 
 
@@ -156,6 +158,8 @@ def cmd_simulate(args) -> int:
     check_operating_points("simulate", design, args.direction, [args.frequency], dt_s=args.dt)
     check_budget(args, budget.simulate_budget(design, args.direction, args.frequency, args.cycles,
                                               args.samples_per_cycle, args.dt))
+    check_disk_space(args.out, budget.simulate_table_bytes(args.cycles, args.samples_per_cycle),
+                     shrink="ask for fewer --cycles or --samples-per-cycle")
     t0 = time.perf_counter()
     df, dt = _lab_frame_table(design, args.direction, args.load, args.frequency, args.cycles, args.dt,
                               args.samples_per_cycle)
@@ -168,7 +172,8 @@ def cmd_simulate(args) -> int:
     speed = abs(y[-1] - y[-1 - k * rows_per_period]) * 1e-3 * args.frequency / k
     print(f"{args.direction} {args.load:g} N at {args.frequency:g} Hz, dt {dt:.3g} s: "
           f"mean speed over the last {k} periods {speed:.3f} mm/s "
-          f"({time.perf_counter() - t0:.1f} s); wrote {args.out} and {png}")
+          f"({time.perf_counter() - t0:.1f} s); wrote {args.out} ({len(df)} rows, "
+          f"{size_text(args.out.stat().st_size)}) and {png}")
     return 0
 
 

@@ -227,6 +227,15 @@ def simulate_budget(design, direction: str, frequency_Hz: float, cycles: int, sa
                   f"dt {dt_used:.3g} s")
 
 
+#: Bytes a row of ``jaxworm simulate``'s CSV takes (11 columns of full-precision floats; measured: 204-207).
+SIMULATE_ROW_TEXT_BYTES = 210
+
+
+def simulate_table_bytes(cycles: int, samples_per_cycle: int) -> float:
+    """About how large ``jaxworm simulate``'s CSV of ``cycles`` x ``samples_per_cycle`` rows is (bytes)."""
+    return float(cycles) * float(samples_per_cycle) * SIMULATE_ROW_TEXT_BYTES
+
+
 def evaluate_budget(what: str, n_runs: int, lowest_frequency_Hz: float, dt_s: float, config,
                     chunk: int = 256) -> Budget:
     """Runs of :func:`jaxworm.engine.simulate.evaluate` (one run length for the batch: settling plus
