@@ -33,6 +33,7 @@ from jaxworm.physics import factors as fct
 from jaxworm.physics.design import Design
 from jaxworm.physics.model import DIRECTIONS, direction_weight
 from jaxworm.physics.prototype import PROTOTYPE
+from jaxworm.studies.budget import DEFAULT_MAX_RUN_STEPS
 
 __all__ = [
     "Gradient",
@@ -74,11 +75,18 @@ def _settings(settings, name: str) -> tuple[dict, str | None]:
 
 
 def _design(design, name: str = "design") -> Design:
-    """One design from a Design or factor settings on the prototype."""
+    """One design from a Design (its fields finite, every physical limit kept) or factor settings on the prototype."""
     if isinstance(design, Design):
         shapes = {np.shape(leaf) for leaf in jax.tree_util.tree_leaves(design)}
         if shapes != {()}:
             raise ValueError(f"{name} must be one design (scalar fields), got fields of shapes {sorted(shapes)}")
+        bad = [f.name for f in dataclasses.fields(design) if not math.isfinite(float(getattr(design, f.name)))]
+        if bad:
+            raise ValueError(f"{name}: {', '.join(bad)} must be finite, got "
+                             + ", ".join(f"{getattr(design, b)!r}" for b in bad))
+        broken = [msg for msg, margin in fct.constraint_margins(design).items() if not float(margin) > 0.0]
+        if broken:
+            raise ValueError(f"{name}: " + "; ".join(broken))
         return design
     if isinstance(design, Mapping):
         factors, material = _settings(design, name)
@@ -108,6 +116,32 @@ def _numbers(xs, name: str, *, positive: bool) -> np.ndarray:
     if np.any(bad):
         raise ValueError(f"{name} must be finite numbers {'> 0' if positive else '>= 0'}, got {arr[bad][0]:g}")
     return arr
+
+
+def _max_steps(x) -> float:
+    return _number(x, "max_run_steps", positive=True)
+
+
+def _check_runs(design: Design, direction: str, frequencies, config: RunConfig, name: str,
+                max_run_steps: float) -> None:
+    """Refuse frequencies outside the model's validity range for ``design`` and runs of more than
+    ``max_run_steps`` steps: a jitted run cannot be interrupted, so a mistyped frequency (0.001 Hz: a
+    period of 6e8 steps) would hold a notebook for hours."""
+    from jaxworm.studies import budget
+
+    dt, m = budget.model_time_step(design, direction, config.dt_s)
+    problems = budget.validity_problems(frequencies, dt, m, what=name)
+    if problems:
+        raise ValueError("; ".join(problems))
+    settle_s, periods = budget.run_periods(config)
+    f = np.asarray(frequencies, float)
+    steps = budget.run_steps(f, dt, settle_s=settle_s, periods=periods)
+    worst = int(np.argmax(steps))
+    if steps[worst] > max_run_steps:
+        raise ValueError(f"{name} {f[worst]:g} Hz: one run could take {steps[worst]:.3g} steps (dt {dt:.3g} s, "
+                         f"{budget.steps_per_period(f[worst], dt):.3g} steps a period), more than "
+                         f"max_run_steps={max_run_steps:.3g}; ask for higher frequencies or pass a larger "
+                         "max_run_steps")
 
 
 def _config(config, default: RunConfig) -> RunConfig:
@@ -156,13 +190,20 @@ class Run:
 
 
 def simulate(design=PROTOTYPE, *, load_N, frequency_Hz, direction: str = "push", config: RunConfig | None = None,
-             ) -> Run:
-    """One operating point (:func:`jaxworm.engine.batch.run_points`; ``config`` defaults to ``RunConfig()``)."""
+             max_run_steps: float = DEFAULT_MAX_RUN_STEPS) -> Run:
+    """One operating point (:func:`jaxworm.engine.batch.run_points`; ``config`` defaults to ``RunConfig()``).
+
+    A frequency outside the model's validity range, or whose run could take more than
+    ``max_run_steps`` integration steps, raises ``ValueError`` (as in every function here that takes
+    frequencies).
+    """
     d = _design(design)
     load = _number(load_N, "load_N", positive=False)
     freq = _number(frequency_Hz, "frequency_Hz", positive=True)
+    cfg = _config(config, RunConfig())
     w = direction_weight(_direction(direction))
-    res = batch.run_points(broadcast_design(d, 1), [w], [load], [freq], _config(config, RunConfig()))
+    _check_runs(d, direction, [freq], cfg, "frequency_Hz", _max_steps(max_run_steps))
+    res = batch.run_points(broadcast_design(d, 1), [w], [load], [freq], cfg)
     return Run(load_N=load, frequency_Hz=freq, direction=direction, speed_mm_s=1e3 * float(res["speed_m_per_s"][0]),
                power_W=float(res["power_W"][0]), power_density_W_per_kg=float(res["power_density_W_per_kg"][0]),
                mass_kg=float(res["mass_kg"][0]), status=observables.STATUS_NAMES[int(res["status"][0])],
@@ -196,15 +237,17 @@ class Grid:
 
 
 def evaluate_grid(design=PROTOTYPE, *, loads_N, frequencies_Hz, direction: str = "push",
-                  config: RunConfig | None = None) -> Grid:
+                  config: RunConfig | None = None, max_run_steps: float = DEFAULT_MAX_RUN_STEPS) -> Grid:
     """Every load x frequency of one design, each its own run (:func:`jaxworm.engine.batch.run_points`)."""
     d = _design(design)
     loads = _numbers(loads_N, "loads_N", positive=False)
     freqs = _numbers(frequencies_Hz, "frequencies_Hz", positive=True)
+    cfg = _config(config, RunConfig())
     w = direction_weight(_direction(direction))
+    _check_runs(d, direction, freqs, cfg, "frequencies_Hz", _max_steps(max_run_steps))
     ll, ff = np.meshgrid(loads, freqs, indexing="ij")
     n = ll.size
-    res = batch.run_points(broadcast_design(d, n), np.full(n, w), ll.ravel(), ff.ravel(), _config(config, RunConfig()))
+    res = batch.run_points(broadcast_design(d, n), np.full(n, w), ll.ravel(), ff.ravel(), cfg)
 
     def shaped(key, scale=1.0, dtype=float):
         return _frozen(scale * np.reshape(res[key], ll.shape), dtype=dtype)
@@ -243,7 +286,8 @@ class Peak:
                        "mass_kg": self.mass_kg, "status": self.status, "steadiness": self.steadiness})
 
 
-def peak(design=PROTOTYPE, *, loads_N, direction: str = "push", grid_Hz=None, config: RunConfig | None = None) -> Peak:
+def peak(design=PROTOTYPE, *, loads_N, direction: str = "push", grid_Hz=None, config: RunConfig | None = None,
+         max_run_steps: float = DEFAULT_MAX_RUN_STEPS) -> Peak:
     """Peak speed over frequency at each load (:func:`jaxworm.engine.batch.peak_over_frequency`).
 
     ``grid_Hz`` is the coarse frequency grid (default :data:`jaxworm.engine.batch.DEFAULT_GRID_HZ`).
@@ -251,9 +295,11 @@ def peak(design=PROTOTYPE, *, loads_N, direction: str = "push", grid_Hz=None, co
     d = _design(design)
     loads = _numbers(loads_N, "loads_N", positive=False)
     grid = _numbers(batch.DEFAULT_GRID_HZ if grid_Hz is None else grid_Hz, "grid_Hz", positive=True)
+    cfg = _config(config, RunConfig())
     w = direction_weight(_direction(direction))
+    _check_runs(d, direction, grid, cfg, "grid_Hz", _max_steps(max_run_steps))
     n = loads.size
-    res = batch.peak_over_frequency(broadcast_design(d, n), np.full(n, w), loads, grid, _config(config, RunConfig()))
+    res = batch.peak_over_frequency(broadcast_design(d, n), np.full(n, w), loads, grid, cfg)
     return Peak(loads_N=_frozen(loads), direction=direction, grid_Hz=_frozen(np.sort(grid)),
                 best_frequency_Hz=_frozen(res["best_frequency_Hz"]), speed_mm_s=_frozen(1e3 * res["speed_m_per_s"]),
                 power_W=_frozen(res["power_W"]), power_density_W_per_kg=_frozen(res["power_density_W_per_kg"]),

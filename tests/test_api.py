@@ -226,6 +226,20 @@ BAD = [
     (lambda: jaxworm.optimize(load_N=500, bounds={"no_such_factor": (0.5, 2.0)}), "no_such_factor"),
     (lambda: jaxworm.optimize(load_N=500, bounds={"stack_length": (1.2, 1.1)}), "stack_length"),
     (lambda: jaxworm.optimize(load_N=500, iterations=0), "iterations"),
+    # a Design given whole is checked as factor settings are: finite fields, every physical limit
+    (lambda: jaxworm.simulate(jaxworm.PROTOTYPE.replace(stack_length_m=-0.01), load_N=500, frequency_Hz=135),
+     "stack length must be > 0"),
+    (lambda: jaxworm.peak(jaxworm.PROTOTYPE.replace(stack_length_m=float("nan")), loads_N=[500]),
+     "stack_length_m must be finite"),
+    (lambda: jaxworm.evaluate_grid(jaxworm.PROTOTYPE.replace(thread_lead_m=0.01), loads_N=[500],
+                                   frequencies_Hz=[100]), "self-locking"),
+    # frequencies outside the model's range, and runs no notebook would wait for (a jitted run cannot be
+    # interrupted: at 0.001 Hz one period is 6e8 steps)
+    (lambda: jaxworm.simulate(load_N=500, frequency_Hz=1e9), "frequency_Hz"),
+    (lambda: jaxworm.simulate(load_N=500, frequency_Hz=0.001), "max_run_steps"),
+    (lambda: jaxworm.evaluate_grid(loads_N=[500], frequencies_Hz=[100, 0.001]), "max_run_steps"),
+    (lambda: jaxworm.peak(loads_N=[500], grid_Hz=[0.001, 100]), "max_run_steps"),
+    (lambda: jaxworm.peak(loads_N=[500], grid_Hz=[100, 1e9]), "grid_Hz"),
 ]
 
 

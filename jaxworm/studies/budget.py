@@ -212,6 +212,15 @@ def model_time_step(design, direction: str, dt_s: float | None = None) -> tuple[
     return (integrator.SAFETY * crit if dt_s is None else min(float(dt_s), crit)), m
 
 
+def run_periods(config) -> tuple[float, float]:
+    """(settling seconds, periods after it) of the longest run ``config`` (a RunConfig) allows one design
+    whose settling rule is the config's own: a steady start's warm-up, its most accelerated periods,
+    settling and window; a start from rest's ``settle_s`` and window."""
+    if config.start == "steady":
+        return 0.0, float(config.warm_periods + config.accel_periods + config.settle_periods + config.n_measure)
+    return float(config.settle_s), float(config.n_measure)
+
+
 def simulate_budget(design, direction: str, frequency_Hz: float, cycles: int, samples_per_cycle: int,
                     dt_s: float | None = None) -> Budget:
     """``jaxworm simulate``: one run of ``cycles`` periods from rest, recorded ``samples_per_cycle``
