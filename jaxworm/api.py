@@ -28,7 +28,7 @@ import jax
 import numpy as np
 
 from jaxworm.engine import batch, observables
-from jaxworm.engine.simulate import RunConfig, broadcast_design
+from jaxworm.engine.simulate import DEFAULT_FREQUENCIES_HZ, RunConfig, broadcast_design
 from jaxworm.physics import factors as fct
 from jaxworm.physics.design import Design
 from jaxworm.physics.model import DIRECTIONS, direction_weight
@@ -140,6 +140,24 @@ def _check_runs(design: Design, direction: str, frequencies, config: RunConfig, 
     if steps[worst] > max_run_steps:
         raise ValueError(f"{name} {f[worst]:g} Hz: one run could take {steps[worst]:.3g} steps (dt {dt:.3g} s, "
                          f"{budget.steps_per_period(f[worst], dt):.3g} steps a period), more than "
+                         f"max_run_steps={max_run_steps:.3g}; ask for higher frequencies or pass a larger "
+                         "max_run_steps")
+
+
+def _check_sweep(cases, loads, direction: str, grid, config: RunConfig, max_run_steps: float, base: Design) -> None:
+    """:func:`_check_runs` for a sweep: the validity range for the fixed design, the longest run of any
+    case (each at its own step and settling, :func:`jaxworm.studies.budget.sweep_estimate`)."""
+    from jaxworm.studies import budget
+    from jaxworm.studies import sweep as sw
+
+    dt, m = budget.model_time_step(base, direction, config.dt_s)
+    problems = budget.validity_problems(grid, dt, m, what="grid_Hz")
+    if problems:
+        raise ValueError("; ".join(problems))
+    b = budget.sweep_budget("sweep", cases, loads, direction, grid, sw.DEFAULT_REFINE_POINTS, config,
+                            sw.DEFAULT_SETTLING)
+    if b.longest_run_steps > max_run_steps:
+        raise ValueError(f"grid_Hz: one run could take {b.longest_run_steps:.3g} steps ({b.detail}), more than "
                          f"max_run_steps={max_run_steps:.3g}; ask for higher frequencies or pass a larger "
                          "max_run_steps")
 
@@ -342,7 +360,8 @@ class Sweep:
 
 
 def sweep_factor(factor: str, values, *, loads_N, direction: str = "push", fixed: Mapping | None = None,
-                 grid_Hz=None, config: RunConfig | None = None, workers: int = 1) -> Sweep:
+                 grid_Hz=None, config: RunConfig | None = None, workers: int = 1,
+                 max_run_steps: float = DEFAULT_MAX_RUN_STEPS) -> Sweep:
     """Vary one design factor over ``values`` with the others at ``fixed`` (factor settings; default the prototype's).
 
     :func:`jaxworm.studies.sweep.one_factor_cases` and :func:`~jaxworm.studies.sweep.run_sweep` with the
@@ -372,8 +391,11 @@ def sweep_factor(factor: str, values, *, loads_N, direction: str = "push", fixed
         raise ValueError("grid_Hz needs at least two frequencies")
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    cfg = _config(config, sw.SWEEP_CONFIG)
     cases = sw.one_factor_cases(factor, list(vals), fixed_factors, material)
-    res = sw.run_sweep(cases, loads, direction, grid=grid, config=_config(config, sw.SWEEP_CONFIG), workers=workers)
+    _check_sweep(cases, loads, direction, grid, cfg, _max_steps(max_run_steps),
+                 fct.apply_factors(PROTOTYPE, fixed_factors, material))
+    res = sw.run_sweep(cases, loads, direction, grid=grid, config=cfg, workers=workers)
     shape = (len(cases), loads.size)
 
     def shaped(x, scale=1.0):
@@ -423,7 +445,8 @@ class Gradient:
 
 
 def gradient(design_settings: Mapping | None = None, *, load_N, direction: str = "push", grid_Hz=None,
-             config: RunConfig | None = None, method: str = "fd", rel_step: float | None = None) -> Gradient:
+             config: RunConfig | None = None, method: str = "fd", rel_step: float | None = None,
+             max_run_steps: float = DEFAULT_MAX_RUN_STEPS) -> Gradient:
     """Gradient of the peak power density in the continuous factors (:func:`jaxworm.studies.gradients.peak_gradients`).
 
     ``design_settings`` are factor settings on the prototype (default: the prototype); ``load_N`` one load
@@ -446,8 +469,11 @@ def gradient(design_settings: Mapping | None = None, *, load_N, direction: str =
         kw["rel_step"] = _number(rel_step, "rel_step", positive=True)
         if kw["rel_step"] >= 0.5:
             raise ValueError(f"rel_step must be a relative step below 0.5, got {rel_step!r}")
+    cfg = _config(config, grd.DEFAULT_CONFIG)
+    _check_runs(fct.apply_factors(PROTOTYPE, factors, material), direction,
+                DEFAULT_FREQUENCIES_HZ if grid is None else grid, cfg, "grid_Hz", _max_steps(max_run_steps))
     res = grd.peak_gradients(loads, factors, material=material, direction=direction,
-                             config=_config(config, grd.DEFAULT_CONFIG), frequencies_Hz=grid, method=method, **kw)
+                             config=cfg, frequencies_Hz=grid, method=method, **kw)
     names = tuple(res["names"][:-1])
     return Gradient(factors=names, factor_values=_frozen(res["theta"][0, :-1]),
                     material=material or fct.DEFAULT_MATERIAL, loads_N=_frozen(loads), direction=direction,

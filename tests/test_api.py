@@ -240,6 +240,10 @@ BAD = [
     (lambda: jaxworm.evaluate_grid(loads_N=[500], frequencies_Hz=[100, 0.001]), "max_run_steps"),
     (lambda: jaxworm.peak(loads_N=[500], grid_Hz=[0.001, 100]), "max_run_steps"),
     (lambda: jaxworm.peak(loads_N=[500], grid_Hz=[100, 1e9]), "grid_Hz"),
+    (lambda: jaxworm.sweep_factor("stack_length", [1.0], loads_N=[500], grid_Hz=[100, 1e9]), "grid_Hz"),
+    (lambda: jaxworm.sweep_factor("stack_length", [1.0], loads_N=[500], grid_Hz=[0.001, 100]), "max_run_steps"),
+    (lambda: jaxworm.gradient(load_N=500, grid_Hz=[1e9]), "grid_Hz"),
+    (lambda: jaxworm.gradient(load_N=500, grid_Hz=[0.001, 100]), "max_run_steps"),
 ]
 
 
