@@ -122,44 +122,50 @@ def _max_steps(x) -> float:
     return _number(x, "max_run_steps", positive=True)
 
 
-def _check_runs(design: Design, direction: str, frequencies, config: RunConfig, name: str,
-                max_run_steps: float) -> None:
-    """Refuse frequencies outside the model's validity range for ``design`` and runs of more than
-    ``max_run_steps`` steps: a jitted run cannot be interrupted, so a mistyped frequency (0.001 Hz: a
-    period of 6e8 steps) would hold a notebook for hours."""
+def _check_validity(design: Design, direction: str, frequencies, config: RunConfig, name: str) -> float:
+    """Refuse frequencies outside the model's validity range for ``design``; the step its runs take."""
     from jaxworm.studies import budget
 
     dt, m = budget.model_time_step(design, direction, config.dt_s)
     problems = budget.validity_problems(frequencies, dt, m, what=name)
     if problems:
         raise ValueError("; ".join(problems))
+    return dt
+
+
+def _check_length(name: str, steps: float, detail: str, max_run_steps: float) -> None:
+    """Refuse a run of more than ``max_run_steps`` steps: a jitted run cannot be interrupted, so a
+    mistyped frequency (0.001 Hz: a period of 6e8 steps) would hold a notebook for hours."""
+    if steps > max_run_steps:
+        raise ValueError(f"{name}: one run could take {steps:.3g} steps ({detail}), more than "
+                         f"max_run_steps={max_run_steps:.3g}; ask for higher frequencies or pass a larger "
+                         "max_run_steps")
+
+
+def _check_runs(design: Design, direction: str, frequencies, config: RunConfig, name: str,
+                max_run_steps: float) -> None:
+    """:func:`_check_validity` and :func:`_check_length` of the runs of one design at ``frequencies``."""
+    from jaxworm.studies import budget
+
+    dt = _check_validity(design, direction, frequencies, config, name)
     settle_s, periods = budget.run_periods(config)
     f = np.asarray(frequencies, float)
     steps = budget.run_steps(f, dt, settle_s=settle_s, periods=periods)
     worst = int(np.argmax(steps))
-    if steps[worst] > max_run_steps:
-        raise ValueError(f"{name} {f[worst]:g} Hz: one run could take {steps[worst]:.3g} steps (dt {dt:.3g} s, "
-                         f"{budget.steps_per_period(f[worst], dt):.3g} steps a period), more than "
-                         f"max_run_steps={max_run_steps:.3g}; ask for higher frequencies or pass a larger "
-                         "max_run_steps")
+    _check_length(name, float(steps[worst]), f"at {f[worst]:g} Hz, dt {dt:.3g} s, "
+                  f"{budget.steps_per_period(f[worst], dt):.3g} steps a period", max_run_steps)
 
 
 def _check_sweep(cases, loads, direction: str, grid, config: RunConfig, max_run_steps: float, base: Design) -> None:
-    """:func:`_check_runs` for a sweep: the validity range for the fixed design, the longest run of any
-    case (each at its own step and settling, :func:`jaxworm.studies.budget.sweep_estimate`)."""
+    """The checks of :func:`_check_runs` for a sweep: the validity range for the fixed design ``base``, the
+    longest run of any case (each at its own step and settling, :func:`jaxworm.studies.budget.sweep_budget`)."""
     from jaxworm.studies import budget
     from jaxworm.studies import sweep as sw
 
-    dt, m = budget.model_time_step(base, direction, config.dt_s)
-    problems = budget.validity_problems(grid, dt, m, what="grid_Hz")
-    if problems:
-        raise ValueError("; ".join(problems))
+    _check_validity(base, direction, grid, config, "grid_Hz")
     b = budget.sweep_budget("sweep", cases, loads, direction, grid, sw.DEFAULT_REFINE_POINTS, config,
                             sw.DEFAULT_SETTLING)
-    if b.longest_run_steps > max_run_steps:
-        raise ValueError(f"grid_Hz: one run could take {b.longest_run_steps:.3g} steps ({b.detail}), more than "
-                         f"max_run_steps={max_run_steps:.3g}; ask for higher frequencies or pass a larger "
-                         "max_run_steps")
+    _check_length("grid_Hz", b.longest_run_steps, b.detail, max_run_steps)
 
 
 def _config(config, default: RunConfig) -> RunConfig:
