@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ._common import (
     Progress,
     UsageError,
@@ -376,7 +378,14 @@ def cmd_sensitivity(args) -> int:
     wall = time.perf_counter() - t0
     print(f"sensitivity: {res.n_designs} designs x {len(plan.loads_N)} loads, {res.unusable} without a usable run; "
           f"wrote {out / 'sensitivity.csv'}, samples.csv and sensitivity.png; wall time {wall:.1f} s")
-    for load in plan.loads_N:
+    constant = res.constant_loads()
+    for j, load in enumerate(plan.loads_N):
+        if float(load) in constant:
+            usable = np.isfinite(res.samples[plan.power_density_columns()[j]].to_numpy(float)).any()
+            same = (f"every design gave the same power density ({res.power_density()[0, j]:g} W/kg)" if usable
+                    else "no design gave a usable run (each counts as 0 W/kg)")
+            print(f"  {load:g} N: {same}: no index is defined")
+            continue
         top = ", ".join(f"{r.factor} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in res.top(load).itertuples())
         print(f"  {load:g} N: {top}")
     return 0

@@ -96,6 +96,9 @@ def saltelli_design(n: int, bounds: dict | None = None, seed: int = 0,
 def _indices(fa, fb, fab):
     both = np.concatenate([fa, fb])
     var = np.var(both, ddof=1)
+    if not var > 0.0:  # a constant output: no share of its variance to assign, every index undefined
+        nan = np.full(fab.shape[1], np.nan)
+        return nan, nan
     # centred outputs: the same estimator in expectation, with far less variance when the output's
     # mean is large against its spread (Saltelli et al. 2010, section 3)
     c = np.mean(both)
@@ -124,8 +127,11 @@ def sobol_indices(y: np.ndarray, n: int, d: int, *, n_boot: int = 200, seed: int
         k = rng.integers(0, n, n)
         boots.append(np.stack(_indices(fa[k], fb[k], fab[k])))
     boots = np.asarray(boots)
-    lo, hi = np.percentile(boots, [2.5, 97.5], axis=0)
-    half = 0.5 * (hi - lo)
+    if np.all(np.isnan(boots)):
+        half = np.full((2, d), np.nan)
+    else:  # a resample of base rows whose outputs are all equal has no indices: the interval leaves it out
+        lo, hi = np.nanpercentile(boots, [2.5, 97.5], axis=0)
+        half = 0.5 * (hi - lo)
     return {"S1": s1, "ST": st, "S1_ci": half[0], "ST_ci": half[1]}
 
 
@@ -195,6 +201,18 @@ class SensitivityResult:
     @property
     def n_designs(self) -> int:
         return len(self.samples)
+
+    def power_density(self) -> np.ndarray:
+        """(designs, loads) power densities as analysed: a point without a usable run as 0 W/kg."""
+        cols = self.plan.power_density_columns()
+        power = np.stack([self.samples[c].to_numpy(float) for c in cols], axis=1)
+        return np.where(np.isfinite(power), power, 0.0)
+
+    def constant_loads(self) -> list[float]:
+        """Loads at which every design gave the same power density (all 0 where nothing moves): no index
+        is defined there."""
+        power = self.power_density()
+        return [float(load) for j, load in enumerate(self.plan.loads_N) if np.ptp(power[:, j]) == 0.0]
 
     def top(self, load_N: float, k: int = 3):
         """The ``k`` factors of the largest total index at ``load_N``, largest first."""
