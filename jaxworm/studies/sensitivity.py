@@ -204,9 +204,7 @@ class SensitivityResult:
 
     def power_density(self) -> np.ndarray:
         """(designs, loads) power densities as analysed: a point without a usable run as 0 W/kg."""
-        cols = self.plan.power_density_columns()
-        power = np.stack([self.samples[c].to_numpy(float) for c in cols], axis=1)
-        return np.where(np.isfinite(power), power, 0.0)
+        return _analysed_power(self.plan, self.samples)[0]
 
     def constant_loads(self) -> list[float]:
         """Loads at which every design gave the same power density (all 0 where nothing moves): no index
@@ -238,6 +236,14 @@ def read_samples(plan: SensitivityPlan, path: str | Path):
     return samples
 
 
+def _analysed_power(plan: SensitivityPlan, samples) -> tuple[np.ndarray, np.ndarray]:
+    """(designs, loads) power densities of ``samples`` with every point without a usable run as 0 W/kg,
+    and where those points are."""
+    power = np.stack([samples[c].to_numpy(float) for c in plan.power_density_columns()], axis=1)
+    bad = ~np.isfinite(power)
+    return np.where(bad, 0.0, power), bad
+
+
 def analyse(plan: SensitivityPlan, samples, *, n_boot: int = 200) -> SensitivityResult:
     """Sobol' indices of the power density at each load of ``samples`` (:func:`run`'s or
     :func:`read_samples`'s table); a point without a usable frequency (its status is in the table)
@@ -245,9 +251,7 @@ def analyse(plan: SensitivityPlan, samples, *, n_boot: int = 200) -> Sensitivity
     import pandas as pd
 
     _, names = plan.design()
-    power = np.stack([samples[c].to_numpy(float) for c in plan.power_density_columns()], axis=1)
-    bad = ~np.isfinite(power)
-    power = np.where(bad, 0.0, power)
+    power, bad = _analysed_power(plan, samples)
     table = []
     for j, load in enumerate(plan.loads_N):
         idx = sobol_indices(power[:, j], plan.samples, len(names), n_boot=n_boot, seed=plan.seed)
