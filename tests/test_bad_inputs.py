@@ -200,6 +200,9 @@ CASES = [
     ("explore-damaged-parquet", "explore {T}/damaged.parquet --out {T}/x.html", "damaged.parquet"),
     # uncertainty
     ("unc-samples-not-power-of-two", "uncertainty --samples 12 --out {T}/unc", "power of two"),
+    ("unc-over-budget", "uncertainty --samples 1048576 --out {T}/unc", "--max-steps"),
+    ("unc-over-run-budget", "uncertainty --samples 8 --frequencies 0.01,100 --out {T}/unc", "--max-run-steps"),
+    ("unc-above-stroke-zero", "uncertainty --samples 8 --frequencies 100,1e9 --out {T}/unc", "validity range"),
 ]
 
 

@@ -10,7 +10,9 @@ import time
 from ._common import (
     Progress,
     UsageError,
+    add_budget_options,
     add_worker_options,
+    check_budget,
     frequencies_arg,
     nonnegative_int,
     note_interrupted,
@@ -42,6 +44,7 @@ def register(sub) -> None:
                    help="frequencies added around each coarse peak (default 2)")
     p.add_argument("--measure-periods", type=positive_int, default=4, metavar="K",
                    help="even number of drive periods over which speed is measured (default 4)")
+    add_budget_options(p)
     add_worker_options(p)
     from jaxworm.parallel.executors import add_executor_options
 
@@ -64,6 +67,7 @@ def run(args) -> int:
 
     config = RunConfig(n_measure=args.measure_periods)  # a steady start: no settling time to set
     grid = unc.GRID_HZ if args.frequencies is None else tuple(args.frequencies)
+    check_budget(args, unc.study_budget(n, config=config, grid_Hz=grid, refine_points=args.refine))
     executor = executor_from_args(args)
     workers = worker_count(args)
     t0 = time.perf_counter()

@@ -326,6 +326,29 @@ def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine
                              bands_all=bands_from_runs(runs, band_loads), info=res["info"], models=tuple(models))
 
 
+def study_budget(n_samples: int, *, config=None, grid_Hz=GRID_HZ, refine_points: int = 2,
+                 band_loads_N=BAND_LOADS_N, findings: Sequence[Finding] = FINDINGS):
+    """What :func:`study` will cost (a :class:`jaxworm.studies.budget.Budget`): its cases' peak searches
+    on the prototype (:func:`jaxworm.studies.budget.sweep_budget`, at each case's own step), once per drawn
+    model. Raises :class:`~jaxworm.studies.budget.OutsideValidity` for a grid outside the model's range."""
+    from jaxworm.engine.simulate import RunConfig
+    from jaxworm.physics.prototype import PROTOTYPE
+
+    from . import budget as bd
+    from .sweep import Case, one_factor_cases
+
+    config = RunConfig(settle_s=0.4, n_measure=4) if config is None else config
+    dt, m = bd.model_time_step(PROTOTYPE, "push", config.dt_s)
+    bd.check_validity(grid_Hz, dt, m)
+    band_loads = {float(x) for x in band_loads_N}
+    parts = []
+    for factor, value in sweep_cases(findings):
+        case = Case.of() if factor is None else one_factor_cases(factor, [value])[0]
+        loads = sorted(set(STUDY_LOADS_N) | (band_loads if factor is None else set()))
+        parts.append(bd.sweep_budget("uncertainty", [case], loads, "push", grid_Hz, refine_points, config, None))
+    return bd.scaled(bd.combine("uncertainty", *parts), n_samples)
+
+
 def consistent_models(runs: Sequence[dict]) -> list[int]:
     """The models whose own prototype (baseline runs) meets :data:`CONDITION`."""
     load, lo, hi = CONDITION
