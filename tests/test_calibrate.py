@@ -105,8 +105,20 @@ def test_calibrate_cli_says_what_the_fit_cannot_tell(tmp_path, capsys):
     assert rc == 0
     cap = capsys.readouterr()
     assert "std. error undetermined" in cap.out and "no degree of freedom" in cap.err
+    assert "negative speed" not in cap.err
     res = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in a JSON file"))
     assert res["std_error_rel"]["husm_free_speed_rpm"] is None and res["dof"] == 0
+
+
+def test_calibrate_cli_notes_a_negative_speed(tmp_path, capsys):
+    from jaxworm.cli import main
+
+    data = tmp_path / "signs.csv"
+    data.write_text("direction,load_N,frequency_Hz,speed_mm_s\npush,300,140,2.0\npull,300,140,-1.5\n")
+    # refused by its budget, after the data are read: the note on them comes first
+    assert main(["calibrate", "--data", str(data), "--params", "husm_free_speed_rpm", "--max-steps", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "1 row(s) of" in err and "negative speed (first: line 3)" in err and "--max-steps" in err, err
 
 
 def test_runs_counts_every_simulated_run(clean, monkeypatch):

@@ -457,14 +457,19 @@ def _calibrate(args) -> int:
         raise UsageError("give --data F.csv (or --make-data F.csv)")
     start = _design_fields(args.start, "--start", positive=True)
     data = _read_data(args.data)
+    backward = np.flatnonzero(data.speed_mm_s < 0.0)
+    if backward.size:
+        print(f"note: {backward.size} row(s) of {args.data} have a negative speed (first: line {backward[0] + 2}); "
+              "speed_mm_s is the advance against the load, which self-locking clamps keep >= 0 in both "
+              "directions: is a sign flipped?", file=sys.stderr)
+    if np.nanmax(np.abs(data.speed_mm_s)) < 0.05:
+        print(f"note: every speed in {args.data} is below 0.05 mm/s; speed_mm_s is in mm/s (the prototype runs "
+              "at ~1-4 mm/s): speeds in m/s fit to a bound", file=sys.stderr)
     params = [p.strip() for p in args.params.split(",")] if args.params else list(cal.DEFAULT_PARAMETERS)
     cal.check_params(params, jaxworm.PROTOTYPE)
     design = jaxworm.PROTOTYPE.replace(**start) if start else jaxworm.PROTOTYPE
     _check_runs(args, data.frequency_Hz, design, cfg, len(data.load_N), map(str, data.direction), fit=True,
                 n_params=len(params))
-    if np.nanmax(np.abs(data.speed_mm_s)) < 0.05:
-        print(f"note: every speed in {args.data} is below 0.05 mm/s; speed_mm_s is in mm/s (the prototype runs "
-              "at ~1-4 mm/s): speeds in m/s fit to a bound", file=sys.stderr)
 
     def log(row):
         vals = " ".join(f"{p}={row[p]:.5g}" for p in params)
