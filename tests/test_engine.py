@@ -121,6 +121,15 @@ def test_an_unsettled_run_is_not_reported_ok(prototype):
     assert res["steadiness"][0] > 0.3 * error
 
 
+def test_a_drive_period_of_too_few_steps_is_never_reported_ok():
+    # at 2e4 Hz the prototype's step leaves 30 steps a period: the drive is not resolved (the commands
+    # refuse such frequencies; a caller of the engine gets the status, not a speed marked ok)
+    f = np.array([135.0, 2e4])
+    res = engine.run_points(case_designs([Case.of({})] * 2), np.ones(2), [300.0] * 2, f, STEADY)
+    assert np.all(np.ceil(1.0 / (f * res["dt_s"]) - 1e-9)[1] < integrator.MIN_STEPS_PER_PERIOD)
+    assert [jaxworm.STATUS_NAMES[c] for c in res["status"]] == ["ok", "step_too_large"]
+
+
 def test_every_lane_records_its_own_plan(prototype):
     res = engine.run_points(case_designs([Case.of({})] * 3), np.ones(3), [500.0] * 3, [50.0, 135.0, 300.0], STEADY)
     m = jaxworm.derive(prototype, 1.0)

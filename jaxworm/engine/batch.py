@@ -254,7 +254,7 @@ def _post(models, crit, plans, settled, rec, freq, steady_tol, *, n_measure):
         rho = jnp.exp(-1.0 / (f_hz * coupler_time_constant(m))) ** (n_measure // 2)
         remaining = steadiness * (1.0 + rho) / (2.0 * (1.0 - rho))
         dt = 1.0 / (f_hz * plan.steps_per_period)
-        code = observables.status_code(period, remaining, dt <= crit, steady_tol)
+        code = observables.status_code(period, remaining, integrator.usable_step(dt, crit, f_hz), steady_tol)
         unsettled = ~settled | capped | ~converged
         code = jnp.where(unsettled & (code == observables.STATUS["ok"]), observables.STATUS["not_steady"], code)
         return speed, remaining, code, m.total_mass_kg

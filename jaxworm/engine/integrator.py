@@ -35,6 +35,9 @@ from jaxworm.physics import stack
 SAFETY = 0.55
 #: The load is ramped in smoothly over this many drive periods.
 RAMP_PERIODS = 1.0
+#: Fewest steps in a drive period that resolve the drive: with fewer a run's status is
+#: ``step_too_large`` (the prototype's step takes 4,400 at 135 Hz; 50 are reached only above 12 kHz).
+MIN_STEPS_PER_PERIOD = 50
 
 
 def critical_time_step(m: mdl.Model):
@@ -75,6 +78,12 @@ def critical_time_step(m: mdl.Model):
     # Gershgorin: omega_i^2 <= (K_ii + sum_j |K_ij|) / m_i <= 2 K_ii / m_i (each coupling spring's
     # off-diagonal entries are bounded by the diagonal it contributes to)
     return jnp.min(damped_stable_step(2.0 * k_diag, c_diag, mass))
+
+
+def usable_step(dt, critical_dt, frequency_Hz):
+    """Whether a run's step is usable: within the stability limit ``critical_dt`` and leaving at least
+    :data:`MIN_STEPS_PER_PERIOD` steps in a drive period (traced)."""
+    return (dt <= critical_dt) & (1.0 / (frequency_Hz * dt) >= MIN_STEPS_PER_PERIOD - 1e-6)
 
 
 def damped_stable_step(k, c, mass):

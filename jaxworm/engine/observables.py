@@ -28,7 +28,8 @@ STATUS_MEANINGS = {
     "clearance": "a nut lagged beyond the thread clearance, where the missing second flank would act",
     "diverged": "the screw moved faster than DIVERGED_SPEED_M_PER_S: the run blew up",
     "nan": "a position or speed became NaN or infinite",
-    "step_too_large": "the time step exceeded the design's stability limit",
+    "step_too_large": "the time step exceeded the design's stability limit, or left fewer than 50 steps in a drive "
+                      "period (the drive is not resolved)",
     "infeasible": "the design breaks a physical limit (jaxworm.physics.factors) and was not simulated",
 }
 STATUS_NAMES = tuple(STATUS_MEANINGS)

@@ -130,7 +130,7 @@ def run_point(design: Design, push, load_N, frequency_Hz, steady_tol, dt_max_s, 
     rec, _ = integrator.simulate(m, load_N, frequency_Hz, dt_max_s, n_steps=n_steps, n_keep=n_measure)
     speed, steadiness = observables.steady_speed(rec, frequency_Hz)
     dt = 1.0 / (frequency_Hz * integrator.steps_in_period(frequency_Hz, dt_max_s))
-    step_ok = dt <= integrator.critical_time_step(m)
+    step_ok = integrator.usable_step(dt, integrator.critical_time_step(m), frequency_Hz)
     code = observables.status_code(rec, steadiness, step_ok, steady_tol)
     return speed, steadiness, code, m.total_mass_kg
 

@@ -37,6 +37,8 @@ import os
 
 import numpy as np
 
+from jaxworm.engine import integrator
+
 #: Simulated steps per second of a sweep on two pinned cores, as the nine-figure study runs
 #: (2.1-2.5e7 with the steady start, ``jaxworm study``'s own line): what the messages quote.
 TWO_CORE_STEPS_PER_S = 2e7
@@ -46,8 +48,9 @@ DEFAULT_MAX_STEPS = 2e10
 #: Longest single run (steps) started without ``--max-run-steps``: one run steps serially, ~1.3e5
 #: steps/s when alone in a kernel call, so about six minutes; a sweep's longest run is ~6e5 steps.
 DEFAULT_MAX_RUN_STEPS = 5e7
-#: Fewest integration steps per drive period where the drive and the contacts are resolved.
-MIN_STEPS_PER_PERIOD = 50
+#: Fewest integration steps per drive period where the drive and the contacts are resolved (the
+#: engine's own bound: a run with fewer is ``step_too_large``).
+MIN_STEPS_PER_PERIOD = integrator.MIN_STEPS_PER_PERIOD
 #: Accelerated periods a steady start typically takes, for the estimate of a sweep's steps (the runs of
 #: the nine-figure study: median 13, mean 15, 90th percentile 23; the longest a run may take is its
 #: ``accel_periods``).

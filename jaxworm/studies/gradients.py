@@ -342,7 +342,8 @@ def _pathwise_point(base, theta, push, load_N, dt_max, probe, steady_tol, *, to_
     rec = integrator.PeriodRecord(buf[order], cnt, gap, vmax)
     f = theta[-1]
     speed, steadiness = observables.steady_speed(rec, f)
-    code = observables.status_code(rec, steadiness, dt <= integrator.critical_time_step(m), steady_tol)
+    code = observables.status_code(rec, steadiness, integrator.usable_step(dt, integrator.critical_time_step(m), f),
+                                   steady_tol)
     d_speed = (d1 - d0) * f / n_measure
     d_speed = d_speed.at[k - 1].add((rec.position_m[-1] - rec.position_m[0]) / n_measure)  # speed = advance f
     half = n_seg // 2
