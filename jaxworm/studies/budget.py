@@ -194,7 +194,6 @@ def scaled(budget: Budget, factor: float, what: str | None = None) -> Budget:
 def _model_and_step():
     import jax
 
-    from jaxworm.engine import integrator
     from jaxworm.physics.model import derive
 
     def f(design, push):
@@ -207,7 +206,6 @@ def _model_and_step():
 def model_time_step(design, direction: str, dt_s: float | None = None) -> tuple[float, object]:
     """(step, model) of one design: ``dt_s`` if given (capped at the critical step: a larger one is
     refused by the run itself), else ``SAFETY`` times its critical step."""
-    from jaxworm.engine import integrator
     from jaxworm.physics.model import direction_weight
 
     m, crit = _model_and_step()(design, direction_weight(direction))
@@ -307,7 +305,6 @@ def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_po
     import jax.numpy as jnp
 
     from jaxworm.engine import batch as engine
-    from jaxworm.engine import integrator
     from jaxworm.physics import factors as fct
     from jaxworm.physics.model import direction_weight
 

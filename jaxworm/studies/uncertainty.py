@@ -271,6 +271,13 @@ class UncertaintyResult:
     models: tuple = ()  # the drawn models (Designs), in the order of the "model" index of the runs
 
 
+def _default_config():
+    """The study's runs when no config is given: the sweeps' settling and a window of 4 periods."""
+    from jaxworm.engine.simulate import RunConfig
+
+    return RunConfig(settle_s=0.4, n_measure=4)
+
+
 def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine_points: int = 2,
           band_loads_N=BAND_LOADS_N, findings: Sequence[Finding] = FINDINGS, base: Design | None = None,
           workers: int = 1, store: str | Path | None = None, keep_store: bool = False, executor=None,
@@ -287,11 +294,9 @@ def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine
     :data:`~jaxworm.studies.sweep.DEFAULT_BATCH` runs on a CPU (a GPU worker's are larger, which may
     change the last bits, as any other batch size may).
     """
-    from jaxworm.engine.simulate import RunConfig
-
     from .sweep import DEFAULT_BATCH, run_designs
 
-    config = RunConfig(settle_s=0.4, n_measure=4) if config is None else config
+    config = _default_config() if config is None else config
     models = draw(n_samples, seed=seed, base=base)
     cases = sweep_cases(findings)
     band_loads = tuple(float(x) for x in band_loads_N)
@@ -331,13 +336,12 @@ def study_budget(n_samples: int, *, config=None, grid_Hz=GRID_HZ, refine_points:
     """What :func:`study` will cost (a :class:`jaxworm.studies.budget.Budget`): its cases' peak searches
     on the prototype (:func:`jaxworm.studies.budget.sweep_budget`, at each case's own step), once per drawn
     model. Raises :class:`~jaxworm.studies.budget.OutsideValidity` for a grid outside the model's range."""
-    from jaxworm.engine.simulate import RunConfig
     from jaxworm.physics.prototype import PROTOTYPE
 
     from . import budget as bd
     from .sweep import Case, one_factor_cases
 
-    config = RunConfig(settle_s=0.4, n_measure=4) if config is None else config
+    config = _default_config() if config is None else config
     dt, m = bd.model_time_step(PROTOTYPE, "push", config.dt_s)
     bd.check_validity(grid_Hz, dt, m)
     band_loads = {float(x) for x in band_loads_N}
