@@ -140,18 +140,33 @@ def write_text(path: str | Path, text: str) -> Path:
     return write_bytes(path, text.encode())
 
 
-def json_safe(x):
-    """``x`` as plain JSON data: numpy scalars and arrays as numbers and lists, every non-finite float as
-    None (JSON has no NaN or infinity: Python writes them, but standard parsers refuse the file)."""
-    if isinstance(x, dict):
-        return {k: json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [json_safe(v) for v in x]
-    if hasattr(x, "tolist") and hasattr(x, "dtype"):  # a numpy array or scalar
-        return json_safe(x.tolist())
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
+def json_safe(x, other: Callable | None = None):
+    """``x`` as plain JSON data: dataclasses as dicts (keys as strings), tuples as lists, numpy scalars
+    and arrays as numbers and lists, paths as strings, every non-finite float as None (JSON has no NaN
+    or infinity: Python writes them, but standard parsers refuse the file); any other object through
+    ``other`` (default: left for ``json.dumps``'s ``default``)."""
+    import dataclasses
+
+    import numpy as np
+
+    def plain(v):
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return plain(dataclasses.asdict(v))
+        if isinstance(v, dict):
+            return {str(k): plain(w) for k, w in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [plain(w) for w in v]
+        if isinstance(v, (np.ndarray, np.generic)):
+            return plain(v.tolist())
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, Path):
+            return str(v)
+        if v is None or isinstance(v, (bool, int, float, str)) or other is None:
+            return v
+        return other(v)
+
+    return plain(x)
 
 
 def json_text(obj, *, indent: int | None = 1, default=None) -> str:

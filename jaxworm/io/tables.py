@@ -11,7 +11,6 @@ half a table. :func:`read_table` reads either back with its provenance.
 from __future__ import annotations
 
 import json
-import math
 import platform
 import sys
 from datetime import datetime, timezone
@@ -24,28 +23,10 @@ TABLE_SUFFIXES = (".parquet", ".csv")
 
 
 def _plain(x):
-    """``x`` as JSON-able data (tuples as lists, numpy scalars as Python numbers, NaN as None)."""
-    import dataclasses
+    """``x`` as JSON-able data (:func:`jaxworm.io.outputs.json_safe`; other objects as their ``repr``)."""
+    from . import outputs
 
-    import numpy as np
-
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return _plain(dataclasses.asdict(x))
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, np.generic):
-        return _plain(x.item())
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, Path):
-        return str(x)
-    if x is None or isinstance(x, (bool, int, float, str)):
-        return x
-    return repr(x)
+    return outputs.json_safe(x, other=repr)
 
 
 def provenance(settings: dict | None = None, spec=None, seed: int | None = None) -> dict:
