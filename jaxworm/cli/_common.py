@@ -121,12 +121,17 @@ def nonnegative_int(text: str) -> int:
     return _scalar(text, int, strict=False)
 
 
+def _existing_ancestor(path: Path) -> Path:
+    """``path`` if it exists, else the nearest path above it that does."""
+    while not path.exists() and path.parent != path:
+        path = path.parent
+    return path
+
+
 def _nearest_folder(folder: Path) -> Path:
     """``folder`` or, if it does not exist yet, the nearest folder above it that does; refused if that
     is not a folder in which this process can create one (tried with a folder that is removed at once)."""
-    probe = folder
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
+    probe = _existing_ancestor(folder)
     if not probe.is_dir():
         raise argparse.ArgumentTypeError(f"cannot create folder {folder}: {probe} is a file")
     if probe != folder:
@@ -155,11 +160,8 @@ def check_disk_space(path: Path, nbytes: float, *, shrink: str) -> None:
     (the nearest existing folder's); ``shrink`` says how to ask for less."""
     import shutil
 
-    folder = path.parent if str(path.parent) else Path(".")
-    while not folder.exists() and folder.parent != folder:
-        folder = folder.parent
     try:
-        free = shutil.disk_usage(folder).free
+        free = shutil.disk_usage(_existing_ancestor(path.parent if str(path.parent) else Path("."))).free
     except OSError:  # cannot tell: the write itself reports a full disk
         return
     if nbytes > free:
