@@ -379,10 +379,11 @@ def cmd_sensitivity(args) -> int:
     print(f"sensitivity: {res.n_designs} designs x {len(plan.loads_N)} loads, {res.unusable} without a usable run; "
           f"wrote {out / 'sensitivity.csv'}, samples.csv and sensitivity.png; wall time {wall:.1f} s")
     constant = res.constant_loads()
-    for j, load in enumerate(plan.loads_N):
+    for col, load in zip(plan.power_density_columns(), plan.loads_N, strict=True):
         if float(load) in constant:
-            usable = np.isfinite(res.samples[plan.power_density_columns()[j]].to_numpy(float)).any()
-            same = (f"every design gave the same power density ({res.power_density()[0, j]:g} W/kg)" if usable
+            values = res.samples[col].to_numpy(float)
+            usable = np.isfinite(values)
+            same = (f"every design gave the same power density ({values[usable][0]:g} W/kg)" if usable.any()
                     else "no design gave a usable run (each counts as 0 W/kg)")
             print(f"  {load:g} N: {same}: no index is defined")
             continue
