@@ -122,17 +122,6 @@ def _max_steps(x) -> float:
     return _number(x, "max_run_steps", positive=True)
 
 
-def _check_validity(design: Design, direction: str, frequencies, config: RunConfig, name: str) -> float:
-    """Refuse frequencies outside the model's validity range for ``design``; the step its runs take."""
-    from jaxworm.studies import budget
-
-    dt, m = budget.model_time_step(design, direction, config.dt_s)
-    problems = budget.validity_problems(frequencies, dt, m, what=name)
-    if problems:
-        raise ValueError("; ".join(problems))
-    return dt
-
-
 def _check_length(name: str, steps: float, detail: str, max_run_steps: float) -> None:
     """Refuse a run of more than ``max_run_steps`` steps: a jitted run cannot be interrupted, so a
     mistyped frequency (0.001 Hz: a period of 6e8 steps) would hold a notebook for hours."""
@@ -144,10 +133,11 @@ def _check_length(name: str, steps: float, detail: str, max_run_steps: float) ->
 
 def _check_runs(design: Design, direction: str, frequencies, config: RunConfig, name: str,
                 max_run_steps: float) -> None:
-    """:func:`_check_validity` and :func:`_check_length` of the runs of one design at ``frequencies``."""
+    """The validity range (:func:`jaxworm.studies.budget.valid_time_step`) and :func:`_check_length` of the
+    runs of one design at ``frequencies``."""
     from jaxworm.studies import budget
 
-    dt = _check_validity(design, direction, frequencies, config, name)
+    dt, _ = budget.valid_time_step(design, direction, frequencies, config.dt_s, what=name)
     settle_s, periods = budget.run_periods(config)
     f = np.asarray(frequencies, float)
     steps = budget.run_steps(f, dt, settle_s=settle_s, periods=periods)
@@ -162,7 +152,7 @@ def _check_sweep(cases, loads, direction: str, grid, config: RunConfig, max_run_
     from jaxworm.studies import budget
     from jaxworm.studies import sweep as sw
 
-    _check_validity(base, direction, grid, config, "grid_Hz")
+    budget.valid_time_step(base, direction, grid, config.dt_s, what="grid_Hz")
     b = budget.sweep_budget("sweep", cases, loads, direction, grid, sw.DEFAULT_REFINE_POINTS, config,
                             sw.DEFAULT_SETTLING)
     _check_length("grid_Hz", b.longest_run_steps, b.detail, max_run_steps)

@@ -188,8 +188,7 @@ def _grad(args) -> int:
         raise UsageError("--rel-step and --check-step are relative steps, each below 0.5")
     design, _ = design_from_settings(args.set)
     grid = np.asarray(DEFAULT_FREQUENCIES_HZ if args.frequencies is None else args.frequencies, float)
-    dt, m = budget.model_time_step(design, args.direction, cfg.dt_s)
-    budget.check_validity(grid, dt, m)
+    dt, _ = budget.valid_time_step(design, args.direction, grid, cfg.dt_s)
     k = len(CONTINUOUS_FACTORS)
     # the peak search (grid and 5 refined), the derivative and its check (1 + 2k runs each, k factors
     # and the frequency); forward-mode tangents cost about k runs more per run
@@ -424,8 +423,8 @@ def _check_runs(args, frequencies, design, cfg, n_rows: int, directions, *, fit:
     from jaxworm.studies import budget
 
     for direction in sorted(set(directions)):
-        dt, m = budget.model_time_step(design, direction, cfg.dt_s)
-        budget.check_validity(frequencies, dt, m, what="frequency_Hz" if fit else "drive frequency")
+        dt, _ = budget.valid_time_step(design, direction, frequencies, cfg.dt_s,
+                                       what="frequency_Hz" if fit else "drive frequency")
     f_low = float(np.min(frequencies))
     if fit:
         b = budget.calibrate_budget(n_rows, f_low, dt, cfg, n_params=n_params, iterations=args.iterations,

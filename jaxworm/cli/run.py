@@ -102,9 +102,7 @@ def check_operating_points(what, design, direction, frequencies, config=None, *,
     the step the runs take and the model."""
     from jaxworm.studies import budget
 
-    dt, m = budget.model_time_step(design, direction, dt_s if config is None else config.dt_s)
-    budget.check_validity(frequencies, dt, m)
-    return dt, m
+    return budget.valid_time_step(design, direction, frequencies, dt_s if config is None else config.dt_s)
 
 
 def _lab_frame_table(design, direction, load, frequency, cycles, dt, samples):

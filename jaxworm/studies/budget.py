@@ -333,12 +333,12 @@ def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_po
     # the refinement lies inside the grid: its runs cost about what the grid's middle costs
     freqs = np.concatenate([grid, np.full(int(refine_points), grid[len(grid) // 2])])
     if config.start == "steady":  # whole periods of the run's own frequency: typically, and at most
-        fixed = config.warm_periods + config.settle_periods + config.n_measure
-        typical = fixed + min(TYPICAL_ACCEL_PERIODS, config.accel_periods)
+        most = run_periods(config)[1]
+        typical = most - config.accel_periods + min(TYPICAL_ACCEL_PERIODS, config.accel_periods)
         per_run = run_steps(freqs[None, :], dt[:, None], periods=typical)
-        longest = run_steps(freqs[None, :], dt[:, None], periods=fixed + config.accel_periods)
+        longest = run_steps(freqs[None, :], dt[:, None], periods=most)
         worst = np.unravel_index(np.argmax(longest), longest.shape)
-        detail = (f"at most {fixed + config.accel_periods} periods of a steady start at {freqs[worst[1]]:g} Hz "
+        detail = (f"at most {most:g} periods of a steady start at {freqs[worst[1]]:g} Hz "
                   f"with dt {dt[worst[0]]:.3g} s")
     else:
         settle = np.asarray(engine.settle_times(tau, config.settle_s, settling)[0], float)
@@ -389,6 +389,14 @@ def check_validity(frequencies_Hz, dt_s, model, *, what: str = "drive frequency"
     problems = validity_problems(frequencies_Hz, dt_s, model, what=what)
     if problems:
         raise OutsideValidity("; ".join(problems))
+
+
+def valid_time_step(design, direction: str, frequencies_Hz, dt_s: float | None = None, *,
+                    what: str = "drive frequency") -> tuple[float, object]:
+    """:func:`model_time_step` of one design, after :func:`check_validity` of its runs at ``frequencies_Hz``."""
+    dt, m = model_time_step(design, direction, dt_s)
+    check_validity(frequencies_Hz, dt, m, what=what)
+    return dt, m
 
 
 def zero_stroke_frequency(model, *, upper_Hz: float = 1e9) -> float:

@@ -342,8 +342,7 @@ def study_budget(n_samples: int, *, config=None, grid_Hz=GRID_HZ, refine_points:
     from .sweep import Case, one_factor_cases
 
     config = _default_config() if config is None else config
-    dt, m = bd.model_time_step(PROTOTYPE, "push", config.dt_s)
-    bd.check_validity(grid_Hz, dt, m)
+    bd.valid_time_step(PROTOTYPE, "push", grid_Hz, config.dt_s)
     band_loads = {float(x) for x in band_loads_N}
     parts = []
     for factor, value in sweep_cases(findings):

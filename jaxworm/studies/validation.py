@@ -91,8 +91,7 @@ def budget(points: Sequence[tuple[str, float, float]], config, design=None):
     f_low = min(freq for _, _, freq in points)
     parts = []
     for direction in sorted({d for d, _, _ in points}):
-        dt, m = bd.model_time_step(design, direction, config.dt_s)
-        bd.check_validity([f for d, _, f in points if d == direction], dt, m)
+        dt, _ = bd.valid_time_step(design, direction, [f for d, _, f in points if d == direction], config.dt_s)
         n = sum(d == direction for d, _, _ in points)
         parts.append(bd.evaluate_budget("validate", 3 * n, f_low, dt, config, chunk=1))
     return bd.combine("validate", *parts)
