@@ -159,7 +159,7 @@ def test_lanes_working_through_a_queue_give_each_run_its_own_record():
 def test_a_queue_runs_only_its_first_n_items():
     cfg = RunConfig(n_measure=2, accel_periods=4)
     designs = case_designs([Case.of({})] * 4)
-    m, crit = engine._derive(designs, jnp.ones(4), np.int32(2), chunk=2)
+    m, crit = engine.derive_all(designs, np.ones(4))
     x = jnp.log(jnp.full((4, 1), 300.0))
     spec = search.Spec(x, jnp.ones(4, jnp.int32), jnp.zeros(4), jnp.zeros(4), jnp.zeros(4, jnp.int32))
     items = loop.Item(m, crit, jnp.full(4, jnp.inf), jnp.full(4, 500.0), spec)
@@ -169,20 +169,39 @@ def test_a_queue_runs_only_its_first_n_items():
     assert steps[0] == steps[1]
 
 
-def test_a_queue_derives_only_the_chunks_that_hold_its_runs():
-    # 3 designs in a queue of 8 derived in chunks of 2: chunks 0 and 1 are derived (and equal the
-    # unchunked derivation), chunks 2 and 3 are not (they repeat chunk 0)
-    designs = case_designs([Case.of({"stack_length": 0.8 + 0.1 * i}) for i in range(8)])
+def test_designs_are_derived_in_blocks_each_row_as_alone(monkeypatch):
+    # 40 rows (35 distinct) derived in blocks of DERIVE_BLOCK: two calls of one compiled derivation,
+    # and every row bit for bit as derived alone (in a block of its own)
+    designs = case_designs([Case.of({"stack_length": 0.8 + 0.01 * (i % 35)}) for i in range(40)])
+    push = np.ones(40)
+    calls = []
+    real = engine._derive_block
 
-    def prep(n_valid, chunk):
-        return engine._derive(designs, jnp.ones(8), np.int32(n_valid), chunk=chunk)
+    def counted(d, w):
+        calls.append(np.asarray(w).shape[0])
+        return real(d, w)
 
-    whole, chunked = prep(8, 8), prep(3, 2)
-    for a, b in zip(jax.tree_util.tree_leaves(whole), jax.tree_util.tree_leaves(chunked), strict=True):
-        a, b = np.asarray(a), np.asarray(b)
-        np.testing.assert_array_equal(a[:4], b[:4])
-        np.testing.assert_array_equal(b[4:6], b[:2])
-        np.testing.assert_array_equal(b[6:8], b[:2])
+    monkeypatch.setattr(engine, "_derive_block", counted)
+    before = real._cache_size()
+    m, crit = engine.derive_all(designs, push)
+    assert calls == [engine.DERIVE_BLOCK, engine.DERIVE_BLOCK] and real._cache_size() <= max(before, 1)
+    for i in (0, 7, 34, 39):
+        m1, c1 = engine.derive_all(engine.take(designs, [i]), push[:1])
+        assert c1[0] == crit[i]
+        for a, b in zip(jax.tree_util.tree_leaves(m1), jax.tree_util.tree_leaves(m), strict=True):
+            np.testing.assert_array_equal(np.asarray(a)[0], np.asarray(b)[i])
+
+
+def test_single_runs_and_peak_searches_share_one_kernel(prototype):
+    # a single run (one cell, no refinement) runs in the kernel of the default peak search
+    from jaxworm.engine.batch import broadcast_design
+    cfg = RunConfig(n_measure=2, accel_periods=4)
+    designs = broadcast_design(prototype, 2)
+    engine.run_items(designs, np.ones(2), np.full(2, 500.0), np.full((2, 6), 135.0), 6, cfg, max_refine=8)
+    before = engine.compiled_variants()
+    one = engine.run_points(designs, np.ones(2), np.full(2, 500.0), np.full(2, 135.0), cfg)
+    assert engine.compiled_variants() == before
+    assert np.all(np.isfinite(one["speed_m_per_s"]))
 
 
 # --- the peak search: a climb over the coarse grid, then Brent's steps ----------------------------
@@ -328,13 +347,14 @@ def test_run_points_derives_every_distinct_design_once(monkeypatch, prototype):
     from jaxworm.engine.plans import RunConfig
 
     calls = []
-    real = eb._derive
+    real = eb._unique_rows
 
-    def counted(designs, push, n_valid, **k):
-        calls.append(int(n_valid))  # the rows of the block that hold designs
-        return real(designs, push, n_valid, **k)
+    def counted(designs, push):
+        first, inverse = real(designs, push)
+        calls.append(first.size)  # the distinct rows derived
+        return first, inverse
 
-    monkeypatch.setattr(eb, "_derive", counted)
+    monkeypatch.setattr(eb, "_unique_rows", counted)
     lanes = 2
     cfg = RunConfig(settle_s=0.01, n_measure=2, start="rest")
     longer = case_designs([Case.of({"stack_length": 1.1})])

@@ -42,19 +42,27 @@ from jaxworm.physics.design import Design
 from jaxworm.physics.model import derive, direction_weight, hang_load
 
 from . import loop, search, steady, timestep
+
+# DEFAULT_BATCH, lanes per kernel call on a CPU (32 design-states of ~1 kB stay in the core's caches:
+# results/benchmarks/study.md), and QUEUE_LANES, items queued per kernel call in lanes (the ``batch``
+# lanes of a call work through a queue of ``QUEUE_LANES * batch`` items; one compiled kernel for every
+# call, a shorter queue padded with items that are not run): plain numbers in jaxworm.engine.defaults.
+from .defaults import DEFAULT_BATCH as DEFAULT_BATCH  # noqa: E402
+from .defaults import DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
+from .defaults import QUEUE_LANES as QUEUE_LANES  # noqa: E402
 from .plans import RunConfig, coupler_time_constant, settling_tuple
 
-#: Lanes per kernel call on a CPU: 32 design-states of ~1 kB stay in the core's caches
-#: (results/benchmarks/study.md).
-DEFAULT_BATCH = 32
-#: Runs queued per kernel call, in lanes: the ``batch`` lanes of a call work through a queue of
-#: ``QUEUE_LANES * batch`` runs (one compiled kernel for every call; a shorter queue is padded with
-#: runs that are not run).
-QUEUE_LANES = 8
 #: What the engine's runs and peak searches give, as a number: it enters the fingerprint of every
 #: sweep's store of finished chunks, so that a run resumed across a change of the engine's results
 #: recomputes its chunks instead of mixing them. Raise it with every such change.
 RESULTS_VERSION = 4
+#: The narrowest search grid and the shortest log of runs a kernel is compiled for: those of the
+#: default peak search (:mod:`jaxworm.engine.defaults`), so that single runs and peak searches share
+#: one compiled kernel.
+MIN_CELLS = len(DEFAULT_GRID_HZ)
+MIN_LOG = len(DEFAULT_GRID_HZ) + DEFAULT_REFINE_POINTS
+#: Designs derived per call of the compiled derivation (:func:`derive_all`).
+DERIVE_BLOCK = 32
 
 
 def take(tree, idx):
@@ -62,11 +70,10 @@ def take(tree, idx):
     return jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], tree)
 
 
-@jax.jit
 def design_costs(designs, push):
-    """Critical time step (s) and rotor-coupler time constant (s) of every design in a batch."""
-    models, crit = _models(designs, push)
-    return crit, jax.vmap(coupler_time_constant)(models)
+    """Critical time step (s) and rotor-coupler time constant (s) of every design in a batch (numpy)."""
+    models, crit = derive_all(designs, push)
+    return crit, np.asarray(coupler_time_constant(models), float)
 
 
 def _models(designs, push):
@@ -78,35 +85,10 @@ def _models(designs, push):
     return jax.vmap(one)(designs, push)
 
 
-def _in_chunks(fn, rows, n_valid, chunk: int):
-    """``fn`` over the leading axis of ``rows`` in chunks of ``chunk`` rows, computing only the chunks
-    that hold one of the first ``n_valid`` rows (the others repeat the first chunk's results, which is
-    always computed, once).
-
-    A kernel call's queue has a fixed length (one compiled kernel for every call), so a call with
-    few runs is mostly padding: deriving the lumped parameters of the padding cost more than the
-    runs themselves when they are short (2048 designs derived for 256 runs of 13,000 steps).
-    """
-    size = jax.tree_util.tree_leaves(rows)[0].shape[0]
-    if chunk >= size:
-        return fn(rows)
-    k = size // chunk
-    split = jax.tree_util.tree_map(lambda x: x.reshape((k, chunk) + x.shape[1:]), rows)
-    first = fn(jax.tree_util.tree_map(lambda x: x[0], split))
-
-    def one(args):
-        c, part = args
-        return jax.lax.cond(c * chunk < n_valid, fn, lambda _: first, part)
-
-    rest = jax.lax.map(one, (jnp.arange(1, k), jax.tree_util.tree_map(lambda x: x[1:], split)))
-    return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b.reshape((size - chunk,) + b.shape[2:])]),
-                                  first, rest)
-
-
-@partial(jax.jit, static_argnames=("chunk",))
-def _derive(designs, push, n_valid, *, chunk):
-    """Lumped parameters and critical step of a block of designs (see :func:`_in_chunks`)."""
-    return _in_chunks(lambda rows: _models(*rows), (designs, push), n_valid, chunk)
+@jax.jit
+def _derive_block(designs, push):
+    """Lumped parameters and critical step of one block of :data:`DERIVE_BLOCK` designs."""
+    return _models(designs, push)
 
 
 def _unique_rows(designs, push) -> tuple[np.ndarray, np.ndarray]:
@@ -120,7 +102,7 @@ def _unique_rows(designs, push) -> tuple[np.ndarray, np.ndarray]:
 
 @partial(jax.jit, static_argnames=("config", "lanes", "max_runs"))
 def _queue(items, n_items, settle_min, settling, steady_tol, *, config, lanes, max_runs):
-    """A queue of items whose parameters are derived (:func:`_derive`): :func:`jaxworm.engine.loop.run_items`.
+    """A queue of items whose parameters are derived (:func:`derive_all`): :func:`jaxworm.engine.loop.run_items`.
 
     The time loop is compiled on its own, with the parameters as inputs: compiled together with
     their derivation, XLA recomputes parts of it inside the loop body, which made every step ~1.6x
@@ -132,7 +114,7 @@ def _queue(items, n_items, settle_min, settling, steady_tol, *, config, lanes, m
 
 def compiled_variants() -> int:
     """How many compiled variants of the engine's parts exist (a check that runs do not recompile)."""
-    return sum(f._cache_size() for f in (_derive, _queue))
+    return sum(f._cache_size() for f in (_derive_block, _queue))
 
 
 def _check_points(load, freq, push):
@@ -153,19 +135,25 @@ def _sharding():
     return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch")), len(devices)
 
 
-def derive_all(designs: Design, push, queue: int, chunk: int):
+def derive_all(designs: Design, push):
     """Lumped parameters and critical step of every (design, direction) row, each distinct row derived once.
 
     The contact law's root finding takes ~60 us a design, which a call of short runs would otherwise
-    spend again for every run of the same design. Distinct rows are derived in blocks of the queue's
-    length (one compiled derivation); the values are the same bit for bit as deriving each row's own.
+    spend again for every run of the same design. Distinct rows are derived in blocks of
+    :data:`DERIVE_BLOCK` rows (the last block padded by repeating its last row), so one compiled
+    derivation serves every batch and no padding of a queue is derived; the values are the same bit
+    for bit as deriving each row's own.
     """
+    push = np.atleast_1d(np.asarray(push, float))
     first, inverse = _unique_rows(designs, push)
+    if first.size == 0:
+        return take(_derive_block(take(designs, np.zeros(DERIVE_BLOCK, int)), np.ones(DERIVE_BLOCK)),
+                    np.zeros(0, int))
     blocks = []
-    for start in range(0, first.size, queue):
-        idx = first[np.minimum(np.arange(start, start + queue), first.size - 1)]
-        m = min(queue, first.size - start)
-        blocks.append(take(_derive(take(designs, idx), push[idx], np.int32(m), chunk=chunk), np.arange(m)))
+    for start in range(0, first.size, DERIVE_BLOCK):
+        idx = first[np.minimum(np.arange(start, start + DERIVE_BLOCK), first.size - 1)]
+        m = min(DERIVE_BLOCK, first.size - start)
+        blocks.append(take(_derive_block(take(designs, idx), push[idx]), np.arange(m)))
     return take(jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *blocks), inverse)
 
 
@@ -205,6 +193,12 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
         raise ValueError("every point needs a search grid of at least one finite frequency > 0 Hz")
     g = grid.shape[1]
     max_runs = g + int(max_refine)
+    # one compiled kernel for single runs and the default peak search alike: the grid is padded with
+    # its last column (cells past ``cells`` are never run) and the log to at least MIN_LOG runs (a
+    # search makes at most ``cells + max_refine`` runs); the log is cut back to ``max_runs`` below
+    width = max(g, MIN_CELLS)
+    grid = np.concatenate([grid, np.repeat(grid[:, -1:], width - g, axis=1)], axis=1)
+    log_runs = max(max_runs, MIN_LOG)
     dt_cap = np.minimum(config.dt_cap_s, np.broadcast_to(np.inf if dt_cap_s is None else dt_cap_s, (n,)))
     sharding, n_dev = _sharding()
     if n_dev > 1:  # every item in a lane of its own, the lanes spread over the devices
@@ -217,7 +211,7 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
         out[k] = np.empty((n, max_runs))
     if n == 0:
         return _finish(out, load)
-    models, crit = derive_all(designs, push, queue, queue if lanes is None else lanes)
+    models, crit = derive_all(designs, push)
     models = hang_load(models, load, hung)
     timestep.check_time_step(config.dt_s, crit)
     if dt_cap_s is not None and not np.all(dt_cap <= crit):
@@ -232,7 +226,7 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
     least = config.warm_periods + min(config.accel_periods, steady.ACCEL_MIN_PERIODS) + config.settle_periods
     cost = (least + config.n_measure) * timestep.steps_per_period(mid, bound) * (cells + max_refine)
     order = np.argsort(-cost, kind="stable")
-    static = dict(config=config.static_part(), lanes=lanes, max_runs=max_runs)
+    static = dict(config=config.static_part(), lanes=lanes, max_runs=log_runs)
     rule = settling_tuple(settling)
     done = 0
     for start in range(0, n, queue):
@@ -252,7 +246,8 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
                   "log_status": rec.log_status, "log_steps": rec.log_steps,
                   "log_accel_periods": rec.log_accel_periods}
         for key, val in fields.items():
-            out[key][sel] = np.asarray(val)[:b]
+            val = np.asarray(val)[:b]
+            out[key][sel] = val[:, :max_runs] if key.startswith("log_") else val
         done += b
         if progress is not None:
             progress(done, n)
@@ -329,11 +324,6 @@ def operating_grid(design: Design, loads_N, frequencies_Hz, direction: str = "pu
     return shaped
 
 
-@jax.jit
-def _critical_steps(designs: Design, push):
-    return _models(designs, push)[1]
-
-
 def critical_time_steps(designs: Design, push) -> np.ndarray:
     """Critical step (s) of every design in a batch (:func:`jaxworm.engine.timestep.critical_time_step`)."""
-    return np.asarray(_critical_steps(designs, jnp.asarray(push, float)))
+    return np.asarray(derive_all(designs, push)[1], float)

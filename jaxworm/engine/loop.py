@@ -390,7 +390,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
                           first=cold)
 
     def fresh(m, it: Item):
-        """A lane holding item ``it`` before its first run."""
+        """A lane holding item ``it`` before its first run (which :func:`begin_run` then sets up)."""
         st = search.start(it.spec)
         z = jnp.zeros((), dtype)
         none = Outcome(jnp.full((), jnp.nan, dtype), jnp.full((), jnp.inf, dtype), jnp.int32(-1), jnp.int32(0),
@@ -405,7 +405,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
                      jnp.int32(0), jnp.full(max_runs, jnp.nan, dtype), jnp.full(max_runs, jnp.nan, dtype),
                      jnp.full(max_runs, -1, jnp.int32), jnp.zeros(max_runs, jnp.int32), jnp.zeros(max_runs, jnp.int32),
                      jnp.zeros((max_runs, 2), dtype))
-        return begin_run(lane, m, it, st.x_next, jnp.ones((), bool))
+        return lane
 
     def lane_step(c: _Lane, m, load):
         """One step of one lane: the physics and the sentinels."""
@@ -455,18 +455,6 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
         return ItemRecord(best, jnp.where(usable, jnp.exp(c.best_x), jnp.nan), c.item_steps, c.runs,
                           jnp.exp(c.log_x), c.log_v, c.log_code, c.log_steps, c.log_accel, c.log_wind)
 
-    def load_items(idx):
-        """Lanes set up for the items ``idx`` of the queue: their models, loads and first runs."""
-        it = _gather(items, idx)
-        return it, jax.vmap(fresh)(it.model, it)
-
-    first_idx = jnp.arange(n_lanes, dtype=jnp.int32)
-    lane_items, c = load_items(first_idx)
-    held = jnp.where(first_idx < n_items, first_idx, size)  # the item each lane holds; ``size``: none
-    c = c._replace(progress=c.progress._replace(stage=jnp.where(held < size, c.progress.stage, steady.DONE)))
-    out = jax.tree_util.tree_map(lambda x: jnp.zeros((size + 1,) + x.shape[1:], x.dtype),
-                                 jax.vmap(item_record)(c))  # row ``size``: where idle lanes write
-
     def run_until_a_run_ends(c, it: Item, active):
         """Step every lane until some active lane's run is done (or none is left running)."""
         def cond(c):
@@ -489,31 +477,41 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
         held: jax.Array  # the item each lane holds (``size``: none)
         next: jax.Array  # the next item of the queue to hand out
         out: ItemRecord
+        free: jax.Array  # lanes whose item is finished (or that never had one): they take the next items
+        again: jax.Array  # lanes whose item's search asks for another run
 
     def outer_body(q: Queue) -> Queue:
-        # run to the next end of a run; move those lanes' searches on; write the finished items and give
-        # their lanes the next items of the queue; start the next run of the others
-        active = q.held < size
-        c = run_until_a_run_ends(q.lanes, q.items, active)
+        # free lanes take the next items of the queue (in lane order) and the others whose search goes on
+        # start its next run; then run to the next end of a run, move those lanes' searches on and write
+        # the finished items
+        new = q.next + jnp.cumsum(q.free, dtype=jnp.int32) - 1
+        take_new = q.free & (new < n_items)
+        fresh_items = _gather(items, jnp.where(take_new, new, 0))
+        it = _tree_where(take_new, fresh_items, q.items)
+        c = _tree_where(take_new, jax.vmap(fresh)(fresh_items.model, fresh_items), q.lanes)
+        cold = take_new | jnp.full(take_new.shape, not warm_starts)
+        begun = jax.vmap(begin_run)(c, it.model, it, c.search.x_next, cold)
+        c = _tree_where(take_new | q.again, begun, c)
+        held = jnp.where(take_new, new, jnp.where(q.free, size, q.held))
+        active = held < size
+        c = c._replace(progress=c.progress._replace(stage=jnp.where(active, c.progress.stage, steady.DONE)))
+        nxt = jnp.minimum(q.next + jnp.sum(q.free, dtype=jnp.int32), n_items)
+
+        c = run_until_a_run_ends(c, it, active)
         ended = active & (c.progress.stage == steady.DONE)
-        c = _tree_where(ended, jax.vmap(end_run)(c, q.items.model, q.items), c)
+        c = _tree_where(ended, jax.vmap(end_run)(c, it.model, it), c)
         finished = ended & (c.search.stage == search.DONE)
         rec = jax.vmap(item_record)(c)
-        out = jax.tree_util.tree_map(lambda o, r: o.at[jnp.where(finished, q.held, size)].set(r), q.out, rec)
-        new = q.next + jnp.cumsum(finished, dtype=jnp.int32) - 1  # in lane order
-        take_new = finished & (new < n_items)
-        fresh_items, fresh_lanes = load_items(jnp.where(take_new, new, 0))
-        it = _tree_where(take_new, fresh_items, q.items)
-        continuing = ended & ~finished
-        cold = jnp.full(continuing.shape, not warm_starts)
-        moved = jax.vmap(begin_run)(c, it.model, it, c.search.x_next, cold)
-        c = _tree_where(take_new, fresh_lanes, _tree_where(continuing, moved, c))
-        idle = finished & ~take_new
-        c = c._replace(progress=c.progress._replace(stage=jnp.where(idle, steady.DONE, c.progress.stage)))
-        held = jnp.where(take_new, new, jnp.where(finished, size, q.held))
-        nxt = jnp.minimum(q.next + jnp.sum(finished, dtype=jnp.int32), n_items)
-        return Queue(c, it, held, nxt, out)
+        out = jax.tree_util.tree_map(lambda o, r: o.at[jnp.where(finished, held, size)].set(r), q.out, rec)
+        return Queue(c, it, held, nxt, out, finished | ~active, ended & ~finished)
 
-    q = Queue(c, lane_items, held, jnp.minimum(jnp.int32(n_lanes), n_items), out)
-    q = jax.lax.while_loop(lambda q: jnp.any(q.held < size), outer_body, q)
+    # every lane starts free, holding a blank copy of the first item; the first pass of the loop hands
+    # the items out
+    lane_items = _gather(items, jnp.zeros(n_lanes, jnp.int32))
+    c = jax.vmap(fresh)(lane_items.model, lane_items)
+    out = jax.tree_util.tree_map(lambda x: jnp.zeros((size + 1,) + x.shape[1:], x.dtype),
+                                 jax.eval_shape(jax.vmap(item_record), c))  # row ``size``: where idle lanes write
+    free = jnp.ones(n_lanes, bool)
+    q = Queue(c, lane_items, jnp.full(n_lanes, size, jnp.int32), jnp.int32(0), out, free, ~free)
+    q = jax.lax.while_loop(lambda q: jnp.any(q.held < size) | (jnp.any(q.free) & (q.next < n_items)), outer_body, q)
     return jax.tree_util.tree_map(lambda o: o[:size], q.out)
