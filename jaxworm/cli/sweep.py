@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
+
 from ._common import (
     Progress,
     UsageError,
@@ -57,8 +59,9 @@ def _add_run_options(p: argparse.ArgumentParser, envelope: str | None = None) ->
                    "envelope) (default: " + (envelope or "the spec's; one-factor specs fixed, grids grow") + ")")
     add_start_option(p, default=None)
     add_worker_options(p)
-    p.add_argument("--chunk-points", type=positive_int, default=64, metavar="P",
-                   help="(design, load) points per chunk, the unit of work and of resuming (default 64)")
+    p.add_argument("--chunk-points", type=positive_int, default=DEFAULT_CHUNK_POINTS, metavar="P",
+                   help="(design, load) points per chunk, the unit of work and of resuming (default "
+                   f"{DEFAULT_CHUNK_POINTS}; at least one chunk a worker)")
     p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
                    help="least simulated seconds of settling before speed is measured (default: the spec's, "
                    "else 0.4)")

@@ -9,3 +9,10 @@ DEFAULT_GRID_HZ = (50.0, 72.0, 103.0, 147.0, 210.0, 300.0)
 DEFAULT_REFINE_POINTS = 8
 #: Starts a run can take.
 STARTS = ("steady", "rest")
+#: Lanes per kernel call on a CPU (:data:`jaxworm.engine.batch.DEFAULT_BATCH`).
+DEFAULT_BATCH = 32
+#: Items queued per kernel call, in lanes (:data:`jaxworm.engine.batch.QUEUE_LANES`).
+QUEUE_LANES = 8
+#: Points per chunk of a sweep: one kernel call's queue, so that each lane works through several points
+#: and the lanes end together (with fewer points a lane, the call waits longer for its slowest lane).
+DEFAULT_CHUNK_POINTS = QUEUE_LANES * DEFAULT_BATCH

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxworm.engine.defaults import DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS, DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
 from jaxworm.engine.observables import STATUS
 from jaxworm.physics import factors as fct
 from jaxworm.physics.design import Design
@@ -308,7 +308,8 @@ def _default_config():
 def evaluate(candidates: Sequence[Candidate], load_N: float, ensemble: Ensemble, *, config=None,
              grid_Hz=DEFAULT_GRID_HZ, refine_points: int = DEFAULT_REFINE_POINTS,
              envelope: str = fct.DEFAULT_ENVELOPE, condition_loads_N=unc.CONDITION_LOADS_N, base: Design | None = None,
-             workers: int = 1, store=None, keep_store: bool = False, executor=None, chunk_points: int = 64,
+             workers: int = 1, store=None, keep_store: bool = False, executor=None,
+             chunk_points: int = DEFAULT_CHUNK_POINTS,
              progress: Callable[[int, int], None] | None = None, stop_after: int | None = None,
              points: Sequence[dict] | None = None) -> Evaluation:
     """Every candidate at its peak over frequency at ``load_N`` in the nominal model (``base``, the

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
 from jaxworm.engine.plans import RunConfig
 from jaxworm.physics.factors import CONTINUOUS_FACTORS
 
@@ -172,7 +173,7 @@ class SensitivityPlan:
         """The designs' factor rows (:func:`saltelli_design`) and the factors' names."""
         return saltelli_design(self.samples, seed=self.seed)
 
-    def sweep_plan(self, chunk_points: int = 64) -> SweepPlan:
+    def sweep_plan(self, chunk_points: int = DEFAULT_CHUNK_POINTS) -> SweepPlan:
         """The one sweep of every design at every load."""
         rows, names = self.design()
         cases = [Case.of(dict(zip(names, r, strict=True)), label="sample", value=float(i)) for i, r in enumerate(rows)]
@@ -265,7 +266,8 @@ def analyse(plan: SensitivityPlan, samples, *, n_boot: int = 200) -> Sensitivity
     return SensitivityResult(plan, samples, pd.DataFrame(table), int(bad.sum()))
 
 
-def run(plan: SensitivityPlan, *, workers: int = 1, chunk_points: int = 64, store: str | Path | None = None,
+def run(plan: SensitivityPlan, *, workers: int = 1, chunk_points: int = DEFAULT_CHUNK_POINTS,
+        store: str | Path | None = None,
         keep_store: bool = False, executor=None, progress: Callable[[int, int], None] | None = None
         ) -> SensitivityResult:
     """Run ``plan``'s sweep (:func:`jaxworm.studies.sweeps.sweep.run_plan`, which says what ``store`` and the

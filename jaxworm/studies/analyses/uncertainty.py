@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxworm.engine import timestep
-from jaxworm.engine.defaults import DEFAULT_REFINE_POINTS
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS, DEFAULT_REFINE_POINTS
 from jaxworm.engine.observables import STATUS
 from jaxworm.physics import factors as fct
 from jaxworm.physics import geometry, stack
@@ -432,7 +432,7 @@ def _default_config():
 def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine_points: int = DEFAULT_REFINE_POINTS,
           band_loads_N=BAND_LOADS_N, findings: Sequence[Finding] = FINDINGS, base: Design | None = None,
           workers: int = 1, store: str | Path | None = None, keep_store: bool = False, executor=None,
-          chunk_points: int = 64, progress=None, stop_after: int | None = None,
+          chunk_points: int = DEFAULT_CHUNK_POINTS, progress=None, stop_after: int | None = None,
           placements: bool = False) -> UncertaintyResult:
     """Draw ``n_samples`` models, run their speed-load curves and finding sweeps, summarise.
 

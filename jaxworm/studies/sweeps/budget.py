@@ -31,6 +31,7 @@ import numpy as np
 
 from jaxworm.engine import batch as engine
 from jaxworm.engine import plans, timestep
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
 from jaxworm.engine.plans import run_periods
 from jaxworm.engine.timestep import MIN_STEPS_PER_PERIOD, steps_per_period
 from jaxworm.physics import factors as fct
@@ -306,7 +307,7 @@ class SweepEstimate:
     loads: int
     feasible_share: float  # of the sampled designs
     sampled_designs: int
-    chunk_points: int = 64
+    chunk_points: int = DEFAULT_CHUNK_POINTS
 
     @property
     def points(self) -> int:
@@ -339,7 +340,7 @@ class SweepEstimate:
 
 
 def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_points: int, config, settling, *,
-                   base=None, sample: int = 512, chunk_points: int = 64, envelope: str = "grow",
+                   base=None, sample: int = 512, chunk_points: int = DEFAULT_CHUNK_POINTS, envelope: str = "grow",
                    skip_unbuildable: bool = True) -> SweepEstimate:
     """Runs of :func:`jaxworm.studies.sweeps.sweep.run_sweep`: every (feasible design, load) point at each coarse
     frequency and ``refine_points`` more near its best, each at its own design's step and settling

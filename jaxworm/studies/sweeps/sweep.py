@@ -11,11 +11,13 @@ How the work is laid out:
 * every run is its own (its design's step, its own plan in periods of its own frequency: see
   :mod:`jaxworm.engine.batch`); the step count is traced, so one compilation serves every chunk, whatever
   its designs, and a run's result depends on its own design and operating point only;
-* the points are ordered by their runs' cost and cut into chunks of ``chunk_points`` points (64 by
-  default); each point's whole peak search runs in one lane of the engine's queue, and each kernel
-  call gives ``batch`` lanes (:data:`DEFAULT_BATCH`, 32 on a CPU) a queue of up to
-  ``QUEUE_LANES * batch`` points (:func:`jaxworm.engine.batch.run_items`: 256 by default, so a chunk
-  of 64 points is one kernel call), so memory stays bounded;
+* the points are ordered by their runs' cost and dealt, longest first, to chunks of at most
+  ``chunk_points`` points (256 by default: one kernel call), at least one chunk a worker, so that the
+  chunks cost about the same and no worker idles while another computes two; each point's whole peak
+  search runs in one lane of the engine's queue, and each kernel call gives ``batch`` lanes
+  (:data:`DEFAULT_BATCH`, 32 on a CPU) a queue of up to ``QUEUE_LANES * batch`` points
+  (:func:`jaxworm.engine.batch.run_items`), so memory stays bounded and each lane works through
+  several points;
 * each chunk is a pure task, :func:`jaxworm.parallel.workers.compute_chunk` of the sweep's
   :class:`~jaxworm.parallel.workers.ChunkPlan` and the chunk's index; the tasks go to ``workers`` processes,
   each pinned to one core with one jax device (see :class:`WorkerPool` for why processes rather
@@ -54,6 +56,7 @@ import numpy as np
 
 from jaxworm.engine import batch as engine
 from jaxworm.engine import observables, peak, plans, timestep, xla_flags
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
 from jaxworm.engine.plans import RunConfig
 from jaxworm.io.store import ChunkStore
 from jaxworm.parallel.workers import ChunkPlan, WorkerPool, available_cores  # noqa: F401  (re-exported)
@@ -290,7 +293,7 @@ class SweepPlan(_RunSettings):
     refine_points: int = DEFAULT_REFINE_POINTS
     config: RunConfig = SWEEP_CONFIG
     base: Design | None = None
-    chunk_points: int = 64
+    chunk_points: int = DEFAULT_CHUNK_POINTS
     batch: int = DEFAULT_BATCH
     settling: Settling | None = DEFAULT_SETTLING
     envelope: str = fct.DEFAULT_ENVELOPE
@@ -311,7 +314,7 @@ class SweepPlan(_RunSettings):
 
 def run_sweep(cases: Sequence[Case], loads_N, direction: str = "push", *, grid=DEFAULT_GRID_HZ,
               refine_points: int = DEFAULT_REFINE_POINTS, config: RunConfig = SWEEP_CONFIG,
-              base: Design | None = None, chunk_points: int = 64, batch: int = DEFAULT_BATCH,
+              base: Design | None = None, chunk_points: int = DEFAULT_CHUNK_POINTS, batch: int = DEFAULT_BATCH,
               workers: int = 1, store: str | Path | None = None, keep_store: bool = False,
               progress: Callable[[int, int], None] | None = None,
               stop_after: int | None = None, settling: Settling | None = DEFAULT_SETTLING,
@@ -361,7 +364,7 @@ class DesignPlan(_RunSettings):
     grid_Hz: tuple[float, ...] = DEFAULT_GRID_HZ
     refine_points: int = DEFAULT_REFINE_POINTS
     config: RunConfig = SWEEP_CONFIG
-    chunk_points: int = 64
+    chunk_points: int = DEFAULT_CHUNK_POINTS
     batch: int = DEFAULT_BATCH
     settling: Settling | None = DEFAULT_SETTLING
     skip_unbuildable: bool = False
@@ -389,7 +392,8 @@ class DesignPlan(_RunSettings):
 
 def run_designs(designs, loads_N, direction: str = "push", *, grid=DEFAULT_GRID_HZ,
                 refine_points: int = DEFAULT_REFINE_POINTS, config: RunConfig = SWEEP_CONFIG,
-                chunk_points: int = 64, batch: int = DEFAULT_BATCH, settling: Settling | None = DEFAULT_SETTLING,
+                chunk_points: int = DEFAULT_CHUNK_POINTS, batch: int = DEFAULT_BATCH,
+                settling: Settling | None = DEFAULT_SETTLING,
                 workers: int = 1, store: str | Path | None = None, keep_store: bool = False,
                 progress: Callable[[int, int], None] | None = None, stop_after: int | None = None,
                 executor=None, skip_unbuildable: bool = False) -> dict:
@@ -427,7 +431,7 @@ def run_designs(designs, loads_N, direction: str = "push", *, grid=DEFAULT_GRID_
 
 
 def _execute(plan, layout_of, *, workers, store, keep_store, progress, stop_after, executor):
-    """Lay out ``plan`` (``layout_of(plan)``) and compute its chunks: (plan as run, layout, the chunks'
+    """Lay out ``plan`` (``layout_of(plan, workers)``) and compute its chunks: (plan as run, layout, the chunks'
     results, stats, workers used)."""
     from jaxworm.parallel.executors import make_executor
 
@@ -436,7 +440,7 @@ def _execute(plan, layout_of, *, workers, store, keep_store, progress, stop_afte
     pool, owned = make_executor(executor, workers, warm=(plan.config.n_measure, plan.batch, plan.push))
     try:
         plan = plan.on_platform(pool.platform)
-        layout = layout_of(plan)
+        layout = layout_of(plan, pool.size)
         chunk_plan = layout.chunk_plan(plan)
         chunk_store = ChunkStore(store, chunk_plan.fingerprint, layout.n_chunks) if store is not None else None
         results, stats = _compute(pool, chunk_plan, layout, chunk_store, progress, stop_after)
@@ -447,6 +451,25 @@ def _execute(plan, layout_of, *, workers, store, keep_store, progress, stop_afte
     finally:
         if owned:
             pool.close()
+
+
+def dealt_order(n: int, chunk: int) -> np.ndarray:
+    """The order that deals ``n`` items, ranked by cost, to chunks of ``chunk`` (the last one the rest) in
+    turn: position ``k * chunk + j`` of the result holds the rank of chunk k's j-th item, so consecutive
+    chunks of it each hold every chunk-count-th rank and cost about the same."""
+    if n == 0:
+        return np.zeros(0, int)
+    k = -(-n // chunk)
+    last = n - (k - 1) * chunk
+    rank = np.arange(n)
+    # the first k * last ranks go round all k chunks, the rest round the k - 1 full ones
+    head = rank < k * last
+    r2 = rank - k * last
+    c = np.where(head, rank % k, r2 % max(k - 1, 1))
+    j = np.where(head, rank // k, last + r2 // max(k - 1, 1))
+    order = np.empty(n, int)
+    order[c * chunk + j] = rank
+    return order
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -474,7 +497,7 @@ class _Layout:
         return int(math.ceil(self.run_idx.size / self.chunk_points))
 
     @staticmethod
-    def of(plan: SweepPlan) -> _Layout:
+    def of(plan: SweepPlan, workers: int = 1) -> _Layout:
         """The layout of a sweep: its unique designs crossed with its loads (designs outer)."""
         unique: dict[tuple, int] = {}
         case_to_design = [unique.setdefault(case.key(), len(unique)) for case in plan.cases]
@@ -488,10 +511,10 @@ class _Layout:
         # its binding limit
         ranges = [fct.range_margins(dict(case.factors)) for case in uniq_cases]
         return _Layout.from_points(plan, designs, np.repeat(np.arange(nd), nl), np.tile(loads, nd),
-                                   extra_margins=ranges, case_to_design=np.asarray(case_to_design))
+                                   extra_margins=ranges, case_to_design=np.asarray(case_to_design), workers=workers)
 
     @staticmethod
-    def of_designs(plan: DesignPlan) -> _Layout:
+    def of_designs(plan: DesignPlan, workers: int = 1) -> _Layout:
         """The layout of explicit points: identical designs, and identical (design, load) points, once."""
         rows = np.stack([getattr(plan.designs, f.name) for f in dataclasses.fields(Design)], axis=1)
         by_design: dict[bytes, int] = {}
@@ -506,15 +529,15 @@ class _Layout:
         point_design = np.array([d for d, _ in by_point], int)
         point_load = np.array([f for _, f in by_point], float)
         designs = engine.take(plan.designs, np.array(first, int))
-        return _Layout.from_points(plan, designs, point_design, point_load, input_point=input_point)
+        return _Layout.from_points(plan, designs, point_design, point_load, input_point=input_point, workers=workers)
 
     @staticmethod
     def from_points(plan, designs: Design, point_design: np.ndarray, point_load_N: np.ndarray, *,
-                    extra_margins: list[dict] | None = None, **links) -> _Layout:
-        """Points (designs[point_design[i]], point_load_N[i]) ordered by cost and cut into chunks, by the
-        run settings of ``plan``; designs outside the model (and, with ``plan.skip_unbuildable``, those
-        that cannot be built) are left out of the runs. ``extra_margins`` (one ``{name: margin}`` per
-        design, e.g. its factors' ranges) are limits that count as the model's."""
+                    extra_margins: list[dict] | None = None, workers: int = 1, **links) -> _Layout:
+        """Points (designs[point_design[i]], point_load_N[i]) ordered by cost and cut into chunks for
+        ``workers`` workers, by the run settings of ``plan``; designs outside the model (and, with
+        ``plan.skip_unbuildable``, those that cannot be built) are left out of the runs. ``extra_margins``
+        (one ``{name: margin}`` per design, e.g. its factors' ranges) are limits that count as the model's."""
         lim = limits.describe(jax.tree_util.tree_map(jnp.asarray, designs), extra_margins)
         ok = lim["valid"] & (lim["buildable"] if plan.skip_unbuildable else True)
         nd, n = ok.size, point_design.size
@@ -533,8 +556,13 @@ class _Layout:
         key = -np.round(cost[point_design] / max(cost.max(initial=0.0), 1e-300), 3)
         run_idx = np.array([i for i in np.lexsort((np.arange(n), key)) if ok[point_design[i]]], int)
 
-        # a small sweep gets small chunks and kernel calls (it pays for its own compilation anyway)
-        chunk_points = max(1, min(int(plan.chunk_points), run_idx.size))
+        # chunks of at most ``plan.chunk_points`` points, at least one a worker (none idles while another
+        # computes two), and of about one cost: the points, longest first, are dealt to the chunks in turn
+        n_run = run_idx.size
+        n_chunks = min(max(-(-n_run // max(int(plan.chunk_points), 1)), int(workers)), max(n_run, 1))
+        chunk_points = max(1, -(-n_run // n_chunks))
+        run_idx = run_idx[dealt_order(n_run, chunk_points)]
+        # a small sweep gets small kernel calls (it pays for its own compilation anyway)
         runs = chunk_points * max(len(plan.grid_Hz), plan.refine_points)
         batch = plan.batch if runs >= plan.batch else 1 << max(runs - 1, 0).bit_length()
         return _Layout(designs, ok, lim["buildable"], lim["binding_limit"], lim["min_margin"], lim["violated_limits"],

@@ -63,6 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
 from jaxworm.engine.plans import STARTS, RunConfig
 from jaxworm.physics import factors as fct
 from jaxworm.physics.model import DIRECTIONS
@@ -129,7 +130,8 @@ class SpecSettings:
             changes["max_s"] = run["max_settle_s"]
         return dataclasses.replace(DEFAULT_SETTLING, **changes) if changes else DEFAULT_SETTLING
 
-    def plan(self, cases=None, *, config: RunConfig | None = None, settling="spec", chunk_points: int = 64,
+    def plan(self, cases=None, *, config: RunConfig | None = None, settling="spec",
+             chunk_points: int = DEFAULT_CHUNK_POINTS,
              envelope: str | None = None):
         """The :class:`~jaxworm.studies.sweeps.sweep.SweepPlan` of this spec's cases (or of ``cases`` under its
         settings): its loads, direction, frequencies, refinement, envelope (``envelope`` overrides it)
