@@ -125,7 +125,7 @@ def test_a_plan_is_checked_and_normalised_when_made():
     assert isinstance(plan.cases, tuple) and plan.runs_per_point == 3
     assert plan.on_platform("cpu") is plan
     gpu = plan.on_platform("gpu")
-    assert gpu.batch >= plan.batch and gpu.chunk_points * len(gpu.grid_Hz) >= gpu.batch
+    assert gpu.batch >= plan.batch and gpu.chunk_points >= gpu.batch  # a chunk fills the lanes, a point a lane
     with pytest.raises(ValueError, match="two frequencies"):
         sw.SweepPlan(small_cases(), [300.0], grid_Hz=[100.0])
     with pytest.raises(ValueError, match="direction"):
@@ -377,3 +377,29 @@ def test_a_design_that_cannot_be_built_is_not_run_unless_a_plan_marks_it():
     # a factor outside its model range is not run whatever the plan; its range is among the limits it breaks
     out = sw.run_sweep(sw.one_factor_cases("stator_diameter", [1.7]), [300.0], skip_unbuildable=False, **kw)
     assert sw.STATUS_NAMES[out.status[0]] == "infeasible" and "stator_diameter_range" in out.violated_limits[0]
+
+
+@pytest.mark.parametrize("n,chunk", [(276, 138), (10, 3), (9, 3), (5, 2), (7, 7), (1, 1), (513, 171), (0, 4)])
+def test_points_are_dealt_to_chunks_in_turn(n, chunk):
+    order = sw.dealt_order(n, chunk)
+    assert sorted(order.tolist()) == list(range(n))  # a permutation
+    chunks = [order[k:k + chunk] for k in range(0, n, chunk)]
+    assert all(c.size == chunk for c in chunks[:-1])  # consecutive chunks, the last one the rest
+    # chunk k's j-th point is of rank k + j * (chunks), or near it where the last chunk ran out
+    for c in chunks:
+        assert np.all(np.diff(c) >= 1) and np.all(np.diff(c) <= len(chunks))
+    # the chunks' costs for ranks of falling cost are within one rank step of each other
+    cost = np.linspace(2.0, 1.0, n) if n else np.zeros(0)
+    sums = [cost[c].sum() / c.size for c in chunks]
+    assert not sums or max(sums) - min(sums) <= (len(chunks) - 1) / max(n - 1, 1) + 1e-12
+
+
+def test_every_worker_gets_a_chunk_and_the_cut_does_not_change_a_point(reference):
+    kw = dict(grid=GRID, refine_points=2, config=TINY, batch=8, settling=None)
+    plan = sw.SweepPlan(tuple(small_cases()), (300.0, 500.0), "push", GRID, 2, TINY, None, 256, 8, None)
+    one, two = sw._Layout.of(plan, 1), sw._Layout.of(plan, 2)
+    assert one.n_chunks == 1 and two.n_chunks == 2 and two.chunk_points == 4  # 8 points, no chunk of 256
+    assert sorted(two.run_idx.tolist()) == sorted(one.run_idx.tolist())
+    res = sw.run_sweep(small_cases(), [300.0, 500.0], chunk_points=3, **kw)
+    assert res.info["n_chunks"] == 3
+    np.testing.assert_array_equal(res.speed_m_per_s, reference.speed_m_per_s)

@@ -317,6 +317,18 @@ class _Lane(NamedTuple):
     log_wind: jax.Array  # (max_runs, 2): the coupler wind-ups at each run's end
 
 
+class _Running(NamedTuple):
+    """What a step of :func:`run_items`'s inner loop changes in a lane: its run's state and clock, what the
+    run records and where it is in its plan."""
+
+    s: mdl.State
+    i: jax.Array
+    drive: DrivePhase
+    steps: jax.Array
+    record: Record
+    progress: steady.Progress
+
+
 def _tree_where(mask, new, old):
     """``new`` where the lane ``mask`` is True, else ``old`` (leaves with a leading lane axis)."""
     return jax.tree_util.tree_map(lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b),
@@ -407,20 +419,20 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
                      jnp.zeros((max_runs, 2), dtype))
         return lane
 
-    def lane_step(c: _Lane, m, load):
-        """One step of one lane: the physics and the sentinels."""
-        live = c.progress.stage != steady.DONE
+    def lane_step(r: _Running, m, load, const: RunConstants, plan: steady.Plan, first):
+        """One step of one lane's run: the physics and the sentinels."""
+        live = r.progress.stage != steady.DONE
         # the load ramps in over the item's first period, from its own step counter
-        s = advance(m, c.s, load, c.const, c.drive, c.first & (c.steps < c.plan.steps_per_period))
-        return c._replace(s=s, record=record_step(c.record, m, s, live), steps=c.steps + live.astype(jnp.int32))
+        s = advance(m, r.s, load, const, r.drive, first & (r.steps < plan.steps_per_period))
+        return r._replace(s=s, record=record_step(r.record, m, s, live), steps=r.steps + live.astype(jnp.int32))
 
-    def lane_period_end(c: _Lane, m):
+    def lane_period_end(r: _Running, m, plan: steady.Plan):
         """What happens when a lane ends a period: record, accelerate, move on in the plan (else nothing)."""
-        pe = c.i == c.plan.steps_per_period - 1
-        live = c.progress.stage != steady.DONE
-        record = record_period_end(c.record, m, c.s, pe & live)
-        s, progress = steady.period_end(c.progress, m, c.s, c.plan, pe, live, config.n_measure)
-        return c._replace(s=s, record=record, progress=progress)
+        pe = r.i == plan.steps_per_period - 1
+        live = r.progress.stage != steady.DONE
+        record = record_period_end(r.record, m, r.s, pe & live)
+        s, progress = steady.period_end(r.progress, m, r.s, plan, pe, live, config.n_measure)
+        return r._replace(s=s, record=record, progress=progress)
 
     def end_run(c: _Lane, m, it: Item):
         """A lane whose run is done: the run's outcome into the item's record, the search's next step."""
@@ -455,21 +467,26 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
         return ItemRecord(best, jnp.where(usable, jnp.exp(c.best_x), jnp.nan), c.item_steps, c.runs,
                           jnp.exp(c.log_x), c.log_v, c.log_code, c.log_steps, c.log_accel, c.log_wind)
 
-    def run_until_a_run_ends(c, it: Item, active):
-        """Step every lane until some active lane's run is done (or none is left running)."""
-        def cond(c):
-            done = c.progress.stage == steady.DONE
+    def run_until_a_run_ends(c: _Lane, it: Item, active):
+        """Step every lane until some active lane's run is done (or none is left running).
+
+        The loop carries only what a step changes (:class:`_Running`); the rest of the lanes, their runs'
+        constants and plans among it, are loop-invariant inputs, and the items' searches and logs stay
+        outside the loop."""
+        def cond(r: _Running):
+            done = r.progress.stage == steady.DONE
             return jnp.any(~done) & ~jnp.any(active & done)
 
-        def body(c):
+        def body(r: _Running):
             # the bookkeeping of period ends runs only on the steps where some lane ends a period (one in
             # hundreds to thousands): its acceleration, divisions and stage logic cost no time otherwise
-            c = jax.vmap(lane_step)(c, it.model, it.load_N)
-            ends = c.i == c.plan.steps_per_period - 1
-            c = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(lane_period_end)(x, it.model), lambda x: x, c)
-            return c._replace(i=jnp.where(ends, 0, c.i + 1), drive=advance_phase(c.drive, c.const.rotation, ends))
+            r = jax.vmap(lane_step)(r, it.model, it.load_N, c.const, c.plan, c.first)
+            ends = r.i == c.plan.steps_per_period - 1
+            r = jax.lax.cond(jnp.any(ends), lambda x: jax.vmap(lane_period_end)(x, it.model, c.plan), lambda x: x, r)
+            return r._replace(i=jnp.where(ends, 0, r.i + 1), drive=advance_phase(r.drive, c.const.rotation, ends))
 
-        return jax.lax.while_loop(cond, body, c)
+        r = jax.lax.while_loop(cond, body, _Running(c.s, c.i, c.drive, c.steps, c.record, c.progress))
+        return c._replace(**r._asdict())
 
     class Queue(NamedTuple):
         lanes: _Lane

@@ -243,13 +243,13 @@ class _RunSettings:
 
     def on_platform(self, platform: str):
         """The plan for workers on ``platform``: on a GPU, kernel calls of the GPU's batch
-        (:data:`jaxworm.parallel.workers.KERNEL_BATCH`) and chunks of at least one call."""
+        (:data:`jaxworm.parallel.workers.KERNEL_BATCH`) and chunks that fill its lanes (a point a lane)."""
         if platform != "gpu":
             return self
         from jaxworm.parallel.workers import KERNEL_BATCH
 
         batch = max(self.batch, KERNEL_BATCH["gpu"])
-        chunk = max(self.chunk_points, -(-batch // max(len(self.grid_Hz), self.refine_points)))
+        chunk = max(self.chunk_points, batch)
         return dataclasses.replace(self, batch=batch, chunk_points=chunk)
 
     def _check_settings(self) -> None:
@@ -283,7 +283,8 @@ class SweepPlan(_RunSettings):
     how the housing follows the cases' parts (:data:`jaxworm.physics.factors.ENVELOPES`);
     ``skip_unbuildable`` leaves designs that cannot be built out of the runs (else they are run and
     marked). Where the work runs (workers, executor, store) is not part of the plan: it does not change
-    the results.
+    the results (the number of workers changes only how the points are cut into chunks, at least one a
+    worker, so a store of finished chunks is resumed with the same number of workers).
     """
 
     cases: tuple[Case, ...]
