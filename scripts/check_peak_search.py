@@ -9,16 +9,18 @@ finished run of the point's search nearest in frequency (:func:`jaxworm.engine.p
 peak is settled (``ok``), ``--per-side`` frequencies evenly in log f on each side of the study's best
 frequency, out to the coarse grid's neighbouring frequencies (a factor 1.43 either way) but not past the
 grid's ends (the search's range: a point whose best is at an end may peak outside it, and is counted
-apart), each a run of its own (no warm start), with the same
-engine and settings as the study, and compares the peak search's speed with the largest settled
-speed of the scan (never lower: the study's own run at its best frequency is part of it), relative
-to that speed or to 0.1 mm/s, whichever is larger (points near stall move a few um/s), and the best
+apart), each a run of its own (no warm start), of the design the study ran (its table's envelope,
+from the table's provenance) with the same engine and settings as the study, and compares the peak
+search's speed with the largest settled speed of the scan (never lower: the study's own run at its
+best frequency is part of it), relative to that speed or to 0.1 mm/s, whichever is larger (points
+near stall move a few um/s), and the best
 frequencies. Writes ``peak_search.csv`` (every point) and ``peak_search.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -49,13 +51,15 @@ def main() -> int:
     files = sorted(args.study.glob("fig*.csv"))
     if not files:
         raise SystemExit(f"no study tables (fig*.csv) in {args.study}: run `jaxworm study --out {args.study}` first")
-    seen, cases, push, loads, freqs, speeds, labels = set(), [], [], [], [], [], []
+    seen, cases, push, loads, freqs, speeds, labels, envelopes = set(), [], [], [], [], [], [], []
     for path in files:
+        # the table's designs as the study made them: its envelope from the table's provenance
+        envelope = json.loads(path.with_name(path.name + ".meta.json").read_text())["settings"]["envelope"]
         for row in pd.read_csv(path).itertuples():
             if row.status != "ok" or not np.isfinite(row.best_frequency_Hz):
                 continue
             case = one_factor_cases(row.factor, [row.factor_value])[0]
-            key = (case.key(), row.direction, float(row.load_N))
+            key = (case.key(), envelope, row.direction, float(row.load_N))
             if key in seen:
                 continue
             seen.add(key)
@@ -65,6 +69,7 @@ def main() -> int:
             freqs.append(float(row.best_frequency_Hz))
             speeds.append(1e-3 * float(row.speed_mm_s))
             labels.append(f"{row.factor}={row.factor_value}")
+            envelopes.append(envelope)
     n = len(cases)
     push, loads, freqs, speeds = (np.asarray(x, float) for x in (push, loads, freqs, speeds))
     grid = np.asarray(peak.DEFAULT_GRID_HZ)
@@ -75,7 +80,8 @@ def main() -> int:
     at_end = np.isclose(freqs, grid[0]) | np.isclose(freqs, grid[-1])
     pts = np.repeat(np.arange(n), scan.shape[1])
     t0 = time.perf_counter()
-    r = engine.run_points(case_designs([cases[i] for i in pts]), push[pts], loads[pts], scan.ravel(), SWEEP_CONFIG)
+    designs = case_designs(cases, envelope=envelopes)
+    r = engine.run_points(engine.take(designs, pts), push[pts], loads[pts], scan.ravel(), SWEEP_CONFIG)
     secs = time.perf_counter() - t0
     ok = (r["status"] == 0).reshape(n, -1)
     v = np.where(ok, r["speed_m_per_s"].reshape(n, -1), -np.inf)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -50,7 +51,8 @@ def grid_points(engine, Case):
 
 
 def study_points(study: Path):
-    """Every row of a study with a speed: its design, direction, load and best frequency."""
+    """Every row of a study with a speed: its design, direction, load and best frequency, and its table's
+    envelope."""
     import pandas as pd
 
     from jaxworm.studies.sweeps.sweep import one_factor_cases
@@ -58,16 +60,19 @@ def study_points(study: Path):
     files = sorted(study.glob("fig*.csv"))
     if not files:
         raise SystemExit(f"no study tables (fig*.csv) in {study}: run `jaxworm study --out {study}` first")
-    cases, push, loads, freqs = [], [], [], []
+    cases, push, loads, freqs, envelopes = [], [], [], [], []
     for path in files:
+        # the table's designs as the study made them: its envelope from the table's provenance
+        envelope = json.loads(path.with_name(path.name + ".meta.json").read_text())["settings"]["envelope"]
         for row in pd.read_csv(path).itertuples():
             if not np.isfinite(row.best_frequency_Hz):
                 continue
             cases.append(one_factor_cases(row.factor, [row.factor_value])[0])
+            envelopes.append(envelope)
             push.append(1.0 if row.direction == "push" else 0.0)
             loads.append(float(row.load_N))
             freqs.append(float(row.best_frequency_Hz))
-    return cases, np.array(push), np.array(loads), np.array(freqs)
+    return cases, np.array(push), np.array(loads), np.array(freqs), envelopes
 
 
 def main() -> int:
@@ -86,12 +91,13 @@ def main() -> int:
     from jaxworm.studies.sweeps.sweep import DEFAULT_SETTLING, SWEEP_CONFIG, Case, case_designs
 
     if args.points == "study":
-        cases, push, loads, freqs = study_points(args.study)
+        cases, push, loads, freqs, envelopes = study_points(args.study)
         what = f"the {len(cases)} points of the study in `{args.study}` at their best frequencies"
     else:
         cases, push, loads, freqs = grid_points(engine, Case)
+        envelopes = None  # the default envelope
         what = f"{len(cases)} runs: {len(GRID_DESIGNS)} designs x {len(GRID_LOADS_N)} loads x 6 frequencies"
-    designs = case_designs(cases)
+    designs = case_designs(cases) if envelopes is None else case_designs(cases, envelope=envelopes)
 
     def run(cfg, settling=None):
         t0 = time.perf_counter()

@@ -403,3 +403,18 @@ def test_every_worker_gets_a_chunk_and_the_cut_does_not_change_a_point(reference
     res = sw.run_sweep(small_cases(), [300.0, 500.0], chunk_points=3, **kw)
     assert res.info["n_chunks"] == 3
     np.testing.assert_array_equal(res.speed_m_per_s, reference.speed_m_per_s)
+
+
+def test_case_designs_take_one_envelope_per_case():
+    # a study mixes tables of both envelopes: each design as its own table made it
+    import dataclasses
+
+    cases = sw.one_factor_cases("stator_diameter", [0.8, 1.2])
+    fixed, grow = sw.case_designs(cases, envelope="fixed"), sw.case_designs(cases, envelope="grow")
+    mixed = sw.case_designs(cases, envelope=["fixed", "grow"])
+    assert not np.array_equal(fixed.housing_outer_diameter_m, grow.housing_outer_diameter_m)
+    for f in dataclasses.fields(fixed):
+        assert getattr(mixed, f.name)[0] == getattr(fixed, f.name)[0]
+        assert getattr(mixed, f.name)[1] == getattr(grow, f.name)[1]
+    with pytest.raises(ValueError, match="1 envelopes for 2 cases"):
+        sw.case_designs(cases, envelope=["fixed"])

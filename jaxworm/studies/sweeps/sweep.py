@@ -114,15 +114,20 @@ def one_factor_cases(factor: str, values: Sequence, fixed: dict | None = None,
 
 # --- designs ---------------------------------------------------------------------------------------
 
-def case_designs(cases: Sequence[Case], base: Design | None = None, envelope: str = fct.DEFAULT_ENVELOPE) -> Design:
-    """A batch of designs (leaves of shape (len(cases),)), one per case, with ``envelope``."""
+def case_designs(cases: Sequence[Case], base: Design | None = None,
+                 envelope: str | Sequence[str] = fct.DEFAULT_ENVELOPE) -> Design:
+    """A batch of designs (leaves of shape (len(cases),)), one per case, with ``envelope`` (one for all, or
+    one per case: the designs of tables made with different envelopes)."""
     from jaxworm.physics.prototype import PROTOTYPE
 
     base = PROTOTYPE if base is None else base
     n = len(cases)
+    envelopes = [envelope] * n if isinstance(envelope, str) else list(envelope)
+    if len(envelopes) != n:
+        raise ValueError(f"{len(envelopes)} envelopes for {n} cases")
     leaves = {f.name: np.full(n, float(getattr(base, f.name))) for f in dataclasses.fields(Design)}
-    for i, case in enumerate(cases):
-        d = fct.apply_factors(base, dict(case.factors), case.material, envelope)
+    for i, (case, env) in enumerate(zip(cases, envelopes, strict=True)):
+        d = fct.apply_factors(base, dict(case.factors), case.material, env)
         for f in dataclasses.fields(Design):
             leaves[f.name][i] = float(getattr(d, f.name))
     return Design(**leaves)
