@@ -418,3 +418,11 @@ def test_case_designs_take_one_envelope_per_case():
         assert getattr(mixed, f.name)[1] == getattr(grow, f.name)[1]
     with pytest.raises(ValueError, match="1 envelopes for 2 cases"):
         sw.case_designs(cases, envelope=["fixed"])
+
+
+def test_the_kernel_batch_does_not_follow_the_workers():
+    # 8 points: one chunk for one worker, four for four; the kernel's lane count is the sweep's either way
+    plan = sw.SweepPlan(tuple(small_cases()), (300.0, 500.0), "push", GRID, 2, TINY, None, 256, 32, None)
+    one, four = sw._Layout.of(plan, 1), sw._Layout.of(plan, 4)
+    assert (one.n_chunks, four.n_chunks) == (1, 4)
+    assert one.batch == four.batch

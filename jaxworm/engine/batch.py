@@ -47,9 +47,9 @@ from . import loop, search, steady, timestep
 # results/benchmarks/study.md), and QUEUE_LANES, items queued per kernel call in lanes (the ``batch``
 # lanes of a call work through a queue of ``QUEUE_LANES * batch`` items; one compiled kernel for every
 # call, a shorter queue padded with items that are not run): plain numbers in jaxworm.engine.defaults.
-from .defaults import DEFAULT_BATCH as DEFAULT_BATCH  # noqa: E402
+from .defaults import DEFAULT_BATCH as DEFAULT_BATCH
 from .defaults import DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
-from .defaults import QUEUE_LANES as QUEUE_LANES  # noqa: E402
+from .defaults import QUEUE_LANES as QUEUE_LANES
 from .plans import RunConfig, coupler_time_constant, settling_tuple
 
 #: What the engine's runs and peak searches give, as a number: it enters the fingerprint of every
@@ -146,9 +146,8 @@ def derive_all(designs: Design, push):
     """
     push = np.atleast_1d(np.asarray(push, float))
     first, inverse = _unique_rows(designs, push)
-    if first.size == 0:
-        return take(_derive_block(take(designs, np.zeros(DERIVE_BLOCK, int)), np.ones(DERIVE_BLOCK)),
-                    np.zeros(0, int))
+    if first.size == 0:  # no rows: empty arrays of the derivation's shapes
+        return jax.tree_util.tree_map(lambda a: np.zeros(a.shape, a.dtype), jax.eval_shape(_models, designs, push))
     blocks = []
     for start in range(0, first.size, DERIVE_BLOCK):
         idx = first[np.minimum(np.arange(start, start + DERIVE_BLOCK), first.size - 1)]

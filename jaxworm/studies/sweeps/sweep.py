@@ -568,8 +568,10 @@ class _Layout:
         n_chunks = min(max(-(-n_run // max(int(plan.chunk_points), 1)), int(workers)), max(n_run, 1))
         chunk_points = max(1, -(-n_run // n_chunks))
         run_idx = run_idx[dealt_order(n_run, chunk_points)]
-        # a small sweep gets small kernel calls (it pays for its own compilation anyway)
-        runs = chunk_points * max(len(plan.grid_Hz), plan.refine_points)
+        # a small sweep gets small kernel calls (it pays for its own compilation anyway); their size follows
+        # from the sweep, not from its cut for the workers, which would change the compiled vector width
+        # and so the last bits of the results
+        runs = max(1, min(int(plan.chunk_points), n_run)) * max(len(plan.grid_Hz), plan.refine_points)
         batch = plan.batch if runs >= plan.batch else 1 << max(runs - 1, 0).bit_length()
         return _Layout(designs, ok, lim["buildable"], lim["binding_limit"], lim["min_margin"], lim["violated_limits"],
                        lim["nearest_limit"], crit, point_design, point_load_N, run_idx, chunk_points, batch, **links)
