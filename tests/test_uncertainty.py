@@ -123,12 +123,12 @@ def test_uncertainty_command_writes_its_files_and_resumes(tmp_path, capsys, monk
     monkeypatch.setattr(unc, "MIN_SAMPLES", 2)  # two models are enough to test the files and the resume
     # a run stopped after its first chunk, with the settings of the command below, leaves that chunk
     with pytest.raises(KeyboardInterrupt):
-        unc.study(2, config=RunConfig(n_measure=2), grid_Hz=(100.0, 200.0), refine_points=0,
+        unc.study(2, config=RunConfig(n_measure=2), grid_Hz=(100.0, 200.0), refine_points=0, chunk_points=64,
                   store=out / ".chunks", stop_after=1)
     assert len(list((out / ".chunks").glob("chunk_*.npz"))) == 1
     capsys.readouterr()
     rc = main(["uncertainty", "--samples", "2", "--out", str(out), "--measure-periods", "2",
-               "--frequencies", "100,200", "--refine", "0", "--workers", "1"])
+               "--frequencies", "100,200", "--refine", "0", "--workers", "1", "--chunk-points", "64"])
     assert rc == 0
     printed = capsys.readouterr().out
     assert "1 of 2 chunks resumed" in printed and "simulated steps" in printed and "wall time" in printed

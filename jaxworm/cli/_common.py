@@ -460,6 +460,15 @@ class Progress:
         self.stream.flush()
 
 
+def add_chunk_option(p) -> None:
+    """``--chunk-points``, the size of the chunks of a command that runs them and resumes from them."""
+    from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS  # plain numbers: jax does not start
+
+    p.add_argument("--chunk-points", type=positive_int, default=DEFAULT_CHUNK_POINTS, metavar="P",
+                   help="(design, load) points per chunk, the unit of work and of resuming (default "
+                   f"{DEFAULT_CHUNK_POINTS}; at least one chunk a worker)")
+
+
 def add_worker_options(p) -> None:
     """``--workers`` and ``--fresh``, the options of every command that runs chunks on worker processes."""
     p.add_argument("--workers", type=positive_int, default=None, metavar="K",

@@ -19,12 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
-
 from ._common import (
     Progress,
     UsageError,
     add_budget_options,
+    add_chunk_option,
     add_figure_options,
     add_start_option,
     add_worker_options,
@@ -59,9 +58,7 @@ def _add_run_options(p: argparse.ArgumentParser, envelope: str | None = None) ->
                    "envelope) (default: " + (envelope or "the spec's; one-factor specs fixed, grids grow") + ")")
     add_start_option(p, default=None)
     add_worker_options(p)
-    p.add_argument("--chunk-points", type=positive_int, default=DEFAULT_CHUNK_POINTS, metavar="P",
-                   help="(design, load) points per chunk, the unit of work and of resuming (default "
-                   f"{DEFAULT_CHUNK_POINTS}; at least one chunk a worker)")
+    add_chunk_option(p)
     p.add_argument("--settle", type=nonnegative_float, default=None, metavar="S",
                    help="least simulated seconds of settling before speed is measured (default: the spec's, "
                    "else 0.4)")

@@ -11,6 +11,7 @@ from ._common import (
     Progress,
     UsageError,
     add_budget_options,
+    add_chunk_option,
     add_figure_options,
     add_worker_options,
     check_budget,
@@ -64,6 +65,7 @@ def register(sub) -> None:
                    "jaxworm.studies.analyses.uncertainty.place_compliance)")
     add_budget_options(p)
     add_worker_options(p)
+    add_chunk_option(p)
     add_figure_options(p)
     from jaxworm.parallel.executors import add_executor_options
 
@@ -115,7 +117,8 @@ def run(args) -> int:
         if args.fresh:
             st.ChunkStore.discard(store)
         res = unc.study(n, seed=args.seed, config=config, grid_Hz=grid, refine_points=args.refine, workers=workers,
-                        store=store, keep_store=True, executor=executor, progress=Progress(f"uncertainty (N = {n})"),
+                        chunk_points=args.chunk_points, store=store, keep_store=True, executor=executor,
+                        progress=Progress(f"uncertainty (N = {n})"),
                         placements=args.compliance == "placements")
         fields = [e.field for e in unc.drawn_ranges()] + ["misc_mass_kg"]
         if res.placements:
