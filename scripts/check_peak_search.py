@@ -20,7 +20,6 @@ frequencies. Writes ``peak_search.csv`` (every point) and ``peak_search.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -46,6 +45,7 @@ def main() -> int:
 
     from jaxworm.engine import batch as engine
     from jaxworm.engine import peak
+    from jaxworm.io.tables import read_metadata
     from jaxworm.studies.sweeps.sweep import SWEEP_CONFIG, case_designs, one_factor_cases
 
     files = sorted(args.study.glob("fig*.csv"))
@@ -54,7 +54,7 @@ def main() -> int:
     seen, cases, push, loads, freqs, speeds, labels, envelopes = set(), [], [], [], [], [], [], []
     for path in files:
         # the table's designs as the study made them: its envelope from the table's provenance
-        envelope = json.loads(path.with_name(path.name + ".meta.json").read_text())["settings"]["envelope"]
+        envelope = read_metadata(path)["settings"]["envelope"]
         for row in pd.read_csv(path).itertuples():
             if row.status != "ok" or not np.isfinite(row.best_frequency_Hz):
                 continue

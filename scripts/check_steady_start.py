@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -55,6 +54,7 @@ def study_points(study: Path):
     envelope."""
     import pandas as pd
 
+    from jaxworm.io.tables import read_metadata
     from jaxworm.studies.sweeps.sweep import one_factor_cases
 
     files = sorted(study.glob("fig*.csv"))
@@ -63,7 +63,7 @@ def study_points(study: Path):
     cases, push, loads, freqs, envelopes = [], [], [], [], []
     for path in files:
         # the table's designs as the study made them: its envelope from the table's provenance
-        envelope = json.loads(path.with_name(path.name + ".meta.json").read_text())["settings"]["envelope"]
+        envelope = read_metadata(path)["settings"]["envelope"]
         for row in pd.read_csv(path).itertuples():
             if not np.isfinite(row.best_frequency_Hz):
                 continue
@@ -88,6 +88,7 @@ def main() -> int:
     import pandas as pd
 
     from jaxworm.engine import batch as engine
+    from jaxworm.physics.choices import DEFAULT_ENVELOPE
     from jaxworm.studies.sweeps.sweep import DEFAULT_SETTLING, SWEEP_CONFIG, Case, case_designs
 
     if args.points == "study":
@@ -95,9 +96,9 @@ def main() -> int:
         what = f"the {len(cases)} points of the study in `{args.study}` at their best frequencies"
     else:
         cases, push, loads, freqs = grid_points(engine, Case)
-        envelopes = None  # the default envelope
+        envelopes = DEFAULT_ENVELOPE
         what = f"{len(cases)} runs: {len(GRID_DESIGNS)} designs x {len(GRID_LOADS_N)} loads x 6 frequencies"
-    designs = case_designs(cases) if envelopes is None else case_designs(cases, envelope=envelopes)
+    designs = case_designs(cases, envelope=envelopes)
 
     def run(cfg, settling=None):
         t0 = time.perf_counter()

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxworm.engine import xla_flags
+from jaxworm.engine.defaults import DEFAULT_BATCH
 
 #: What a chunk keeps of each point's peak search (:func:`jaxworm.engine.peak.peak_over_frequency`).
 CHUNK_COLUMNS = ("best_frequency_Hz", "speed_m_per_s", "mass_kg", "steadiness", "status", "steps", "runs")
@@ -36,7 +37,7 @@ CHUNK_COLUMNS = ("best_frequency_Hz", "speed_m_per_s", "mass_kg", "steadiness", 
 #: Runs per kernel call by device kind: on a CPU core small calls (jaxworm.engine.batch.DEFAULT_BATCH: a
 #: call lasts as long as its longest lane); a GPU needs tens of thousands of lanes to fill its cores
 #: (the state is ~1 kB a lane).
-KERNEL_BATCH = {"cpu": 32, "gpu": 16384}
+KERNEL_BATCH = {"cpu": DEFAULT_BATCH, "gpu": 16384}
 
 
 # Several processes share a GPU (the command's own and its workers): none may take the whole of its
