@@ -14,12 +14,22 @@ from the table's provenance) with the same engine and settings as the study, and
 search's speed with the largest settled speed of the scan (never lower: the study's own run at its
 best frequency is part of it), relative to that speed or to 0.1 mm/s, whichever is larger (points
 near stall move a few um/s), and the best
-frequencies. Writes ``peak_search.csv`` (every point) and ``peak_search.md``.
+frequencies.
+
+The scan's runs are steady starts from cold, each ``ok`` when its speed would still move by less than
+the sweeps' ``steady_tol`` (1 %), more than the 0.3 % asked of the search: a scan run can be faster than
+the steady speed at its frequency, and a search whose runs are closer to steady (each starts from the
+last) then looks short. So the scan is a screen: where it beats the search by more than ``--confirm``
+(0.1 %), the search's frequency and the scan's ``CONFIRM_RUNS`` fastest are run again from rest for 60
+rotor-coupler time constants (the reference of ``scripts/check_steady_start.py``), and the shortfall
+reported is the reference's (its best of those frequencies against its run at the search's frequency).
+Writes ``peak_search.csv`` (every point) and ``peak_search.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -27,26 +37,33 @@ import numpy as np
 
 #: Speeds are compared relative to the larger of the speed and this (m/s), as the benchmarks do.
 SPEED_FLOOR_M_PER_S = 1e-4
+#: Scan frequencies of a flagged point run again from rest (its fastest), beside the search's own.
+CONFIRM_RUNS = 3
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", type=Path, default=Path("results/study"))
     ap.add_argument("--per-side", type=int, default=12, help="scan frequencies on each side of the best (default 12)")
+    ap.add_argument("--confirm", type=float, default=1e-3,
+                    help="scan shortfall above which a point is run again from rest (default 1e-3)")
     ap.add_argument("--out", type=Path, default=Path("results/engine"))
     args = ap.parse_args()
     if args.per_side < 1:
         ap.error("--per-side must be >= 1")
+    if not args.confirm >= 0.0:
+        ap.error("--confirm must be >= 0")
 
     from jaxworm.engine import xla_flags
 
     xla_flags.configure()
     import pandas as pd
+    from check_steady_start import REFERENCE_MAX_S, REFERENCE_TAUS
 
     from jaxworm.engine import batch as engine
     from jaxworm.engine import peak
     from jaxworm.io.tables import read_metadata
-    from jaxworm.studies.sweeps.sweep import SWEEP_CONFIG, case_designs, one_factor_cases
+    from jaxworm.studies.sweeps.sweep import DEFAULT_SETTLING, SWEEP_CONFIG, case_designs, one_factor_cases
 
     files = sorted(args.study.glob("fig*.csv"))
     if not files:
@@ -88,13 +105,43 @@ def main() -> int:
     j = np.argmax(v, axis=1)
     scan_best = np.maximum(v[np.arange(n), j], speeds)
     scan_freq = np.where(v[np.arange(n), j] > speeds, scan[np.arange(n), j], freqs)
-    short = (scan_best - speeds) / np.maximum(scan_best, SPEED_FLOOR_M_PER_S)  # how much the search falls short
-    moved = scan_freq / freqs - 1.0
+    screen = (scan_best - speeds) / np.maximum(scan_best, SPEED_FLOOR_M_PER_S)  # how much the search falls short
+    short = screen.copy()
+
+    # the screen's flagged points: the search's frequency and the scan's fastest, from rest (the reference)
+    flagged = np.flatnonzero(screen > args.confirm)
+    ref_freq, ref_speed, ref_at_search, ref_secs = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan), 0.0
+    if flagged.size:
+        m = min(CONFIRM_RUNS, v.shape[1])
+        top = np.argsort(-v[flagged], axis=1)[:, :m]
+        cand = np.concatenate([freqs[flagged, None], scan[flagged[:, None], top]], axis=1)  # (k, 1 + m)
+        cand_ok = np.concatenate([np.ones((flagged.size, 1), bool), np.isfinite(v[flagged[:, None], top])], axis=1)
+        idx = np.repeat(flagged, cand.shape[1])
+        rest = dataclasses.replace(SWEEP_CONFIG, start="rest", settle_s=0.0)
+        settling = dataclasses.replace(DEFAULT_SETTLING, taus=REFERENCE_TAUS, max_s=REFERENCE_MAX_S)
+        t1 = time.perf_counter()
+        rr = engine.run_points(engine.take(designs, idx), push[idx], loads[idx], cand.ravel(), rest,
+                               settling=settling)
+        ref_secs = time.perf_counter() - t1
+        rv = np.where((rr["status"] == 0) & cand_ok.ravel(), rr["speed_m_per_s"], -np.inf).reshape(cand.shape)
+        at_search = rv[:, 0]
+        jb = np.argmax(rv, axis=1)
+        best = rv[np.arange(flagged.size), jb]
+        settled = np.isfinite(at_search)
+        short[flagged] = np.where(settled, (best - at_search) / np.maximum(best, SPEED_FLOOR_M_PER_S), screen[flagged])
+        ref_freq[flagged] = np.where(settled, cand[np.arange(flagged.size), jb], np.nan)
+        ref_speed[flagged] = np.where(settled, best, np.nan)
+        ref_at_search[flagged] = np.where(settled, at_search, np.nan)
+    # the best frequency the check settles on: the reference's where it ran, else the scan's
+    moved = np.where(np.isfinite(ref_freq), ref_freq, scan_freq) / freqs - 1.0
 
     args.out.mkdir(parents=True, exist_ok=True)
     pd.DataFrame({"design": labels, "direction": np.where(push > 0, "push", "pull"), "load_N": loads,
                   "best_frequency_Hz": freqs, "speed_mm_s": 1e3 * speeds, "scan_best_frequency_Hz": scan_freq,
-                  "scan_best_speed_mm_s": 1e3 * scan_best, "shortfall": short,
+                  "scan_best_speed_mm_s": 1e3 * scan_best, "screen_shortfall": screen,
+                  "reference_at_search_mm_s": 1e3 * ref_at_search, "reference_best_frequency_Hz": ref_freq,
+                  "reference_best_speed_mm_s": 1e3 * ref_speed,
+                  "shortfall": short,
                   "scan_runs_ok": ok.sum(axis=1), "best_at_grid_end": at_end}).to_csv(args.out / "peak_search.csv",
                                                                                       index=False)
     inner = ~at_end
@@ -109,7 +156,11 @@ def main() -> int:
         f"`python scripts/check_peak_search.py` ({n} distinct settled points of the study in `{args.study}`; "
         f"{2 * k} more frequencies each, evenly in log f out to a factor {step:.2f} either side of the best and "
         f"within the grid's {grid[0]:g}..{grid[-1]:g} Hz; {pts.size} runs, {secs:.0f} s, the study's engine "
-        "settings). Shortfall: (scan's best - search's speed) / max(scan's best, 0.1 mm/s).", "",
+        "settings). Shortfall: (scan's best - search's speed) / max(scan's best, 0.1 mm/s), where the scan's "
+        f"best beats the search by more than {100 * args.confirm:g} % (the screen: {flagged.size} points) the "
+        f"reference's: from rest for {REFERENCE_TAUS:g} rotor-coupler time constants at the search's frequency "
+        f"and the scan's {CONFIRM_RUNS} fastest ({flagged.size * (1 + CONFIRM_RUNS)} runs at most, "
+        f"{ref_secs:.0f} s).", "",
         "| points | median | 90 % | 99 % | largest | short by > 1 % | > 5 % |",
         "| --- | --- | --- | --- | --- | --- | --- |",
         row(f"all {n}", short),
@@ -120,12 +171,20 @@ def main() -> int:
         f"at most {100 * np.abs(moved).max():.1f} %.",
         "",
         "Largest shortfalls:", "",
-        "| design | direction | load N | search: f Hz, mm/s | scan: f Hz, mm/s | short |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| design | direction | load N | search: f Hz, mm/s | scan: f Hz, mm/s (screen) | reference: at the "
+        "search's f; best f Hz, mm/s | short |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for i in np.argsort(-short)[:8]:
+
+    def reference(i):
+        if not np.isfinite(ref_freq[i]):
+            return "-"
+        return f"{1e3 * ref_at_search[i]:.4f}; {ref_freq[i]:.0f}, {1e3 * ref_speed[i]:.4f}"
+
+    for i in np.argsort(-np.maximum(short, screen))[:8]:
         lines.append(f"| {labels[i]} | {'push' if push[i] else 'pull'} | {loads[i]:.0f} | {freqs[i]:.0f}, "
-                     f"{1e3 * speeds[i]:.4f} | {scan_freq[i]:.0f}, {1e3 * scan_best[i]:.4f} | {100 * short[i]:.2f} % |")
+                     f"{1e3 * speeds[i]:.4f} | {scan_freq[i]:.0f}, {1e3 * scan_best[i]:.4f} "
+                     f"({100 * screen[i]:.2f} %) | {reference(i)} | {100 * short[i]:.2f} % |")
     (args.out / "peak_search.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

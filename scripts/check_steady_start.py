@@ -12,7 +12,9 @@ The reference is a start from rest settled for 60 rotor-coupler time constants (
 measured over the same window as every candidate (the sweeps' ``n_measure``), so that the
 comparison is of the starts alone. 20 time constants, the length first asked for, is itself a
 candidate: some points drift at an even rate for hundreds of periods (the prototype at 300 N /
-103 Hz for ~250) and are not settled by then. Each candidate is scored by how many points it reports
+103 Hz for ~250) and are not settled by then. With ``--points study`` the first row is what the study
+itself reports at those points (its peak searches' own runs, most of them warm starts): the accuracy
+of its tables, not of a start. Each candidate is scored by how many points it reports
 ``ok`` among those the reference settles, the largest and 95th-percentile error of its ``ok``
 points, how many ``ok`` points are off by more than 0.3 %, how many it flags although they are
 within 0.3 %, and its mean steps per run. Writes ``steady_vs_rest.csv`` (every run) and
@@ -50,8 +52,8 @@ def grid_points(engine, Case):
 
 
 def study_points(study: Path):
-    """Every row of a study with a speed: its design, direction, load and best frequency, and its table's
-    envelope."""
+    """Every row of a study with a speed: its design, direction, load and best frequency, its table's
+    envelope, and the speed (m/s) and status the study reports there (its peak search's own run)."""
     import pandas as pd
 
     from jaxworm.io.tables import read_metadata
@@ -60,7 +62,7 @@ def study_points(study: Path):
     files = sorted(study.glob("fig*.csv"))
     if not files:
         raise SystemExit(f"no study tables (fig*.csv) in {study}: run `jaxworm study --out {study}` first")
-    cases, push, loads, freqs, envelopes = [], [], [], [], []
+    cases, push, loads, freqs, envelopes, speeds, status = [], [], [], [], [], [], []
     for path in files:
         # the table's designs as the study made them: its envelope from the table's provenance
         envelope = read_metadata(path)["settings"]["envelope"]
@@ -72,7 +74,9 @@ def study_points(study: Path):
             push.append(1.0 if row.direction == "push" else 0.0)
             loads.append(float(row.load_N))
             freqs.append(float(row.best_frequency_Hz))
-    return cases, np.array(push), np.array(loads), np.array(freqs), envelopes
+            speeds.append(1e-3 * float(row.speed_mm_s))
+            status.append(str(row.status))
+    return cases, np.array(push), np.array(loads), np.array(freqs), envelopes, np.array(speeds), np.array(status)
 
 
 def main() -> int:
@@ -88,11 +92,12 @@ def main() -> int:
     import pandas as pd
 
     from jaxworm.engine import batch as engine
+    from jaxworm.engine.observables import STATUS
     from jaxworm.physics.choices import DEFAULT_ENVELOPE
     from jaxworm.studies.sweeps.sweep import DEFAULT_SETTLING, SWEEP_CONFIG, Case, case_designs
 
     if args.points == "study":
-        cases, push, loads, freqs, envelopes = study_points(args.study)
+        cases, push, loads, freqs, envelopes, reported, reported_status = study_points(args.study)
         what = f"the {len(cases)} points of the study in `{args.study}` at their best frequencies"
     else:
         cases, push, loads, freqs = grid_points(engine, Case)
@@ -115,12 +120,19 @@ def main() -> int:
         ("rest, 5 tau in 0.4..0.8 s", dataclasses.replace(SWEEP_CONFIG, start="rest"), DEFAULT_SETTLING),
     ]
     rows, table = [], []
-    for name, cfg, settling in candidates:
-        r, secs = run(cfg, settling)
+    results = []
+    if args.points == "study":
+        # what the study reports: the peak search's own run at the best frequency, most of them warm starts
+        # from the search's previous run (no run here; steps per run are not in the tables)
+        code = np.array([STATUS.get(s, -1) for s in reported_status])
+        results.append(("the study's reported speeds (its search's runs)",
+                        {"speed_m_per_s": reported, "status": code, "n_steps": np.full(code.size, np.nan)}, np.nan))
+    results += [(name, *run(cfg, settling)) for name, cfg, settling in candidates]
+    for name, r, secs in results:
         err = r["speed_m_per_s"] / ref["speed_m_per_s"] - 1.0
         ok = good & (r["status"] == 0)
         table.append({
-            "start": name, "steps_per_run": float(r["n_steps"].mean()), "ok": int(ok.sum()), "of": int(good.sum()),
+            "start": name, "steps_per_run": float(np.mean(r["n_steps"])), "ok": int(ok.sum()), "of": int(good.sum()),
             "max_abs_err_ok_pct": 100 * float(np.abs(err[ok]).max()),
             "p95_abs_err_ok_pct": 100 * float(np.percentile(np.abs(err[ok]), 95)),
             "ok_but_off": int((ok & (np.abs(err) > TOL)).sum()),
@@ -133,10 +145,12 @@ def main() -> int:
                          "load_N": loads[i], "frequency_Hz": freqs[i], "speed_mm_s": 1e3 * r["speed_m_per_s"][i],
                          "reference_mm_s": 1e3 * ref["speed_m_per_s"][i], "rel_err": err[i],
                          "status": int(r["status"][i]), "reference_status": int(ref["status"][i]),
-                         "steps": int(r["n_steps"][i]), "reference_steps": int(ref["n_steps"][i])})
+                         "steps": r["n_steps"][i], "reference_steps": int(ref["n_steps"][i])})
         print(table[-1], flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(args.out / "steady_vs_rest.csv", index=False)
+    frame = pd.DataFrame(rows)
+    frame["steps"] = frame["steps"].astype("Int64")  # none for the study's own rows
+    frame.to_csv(args.out / "steady_vs_rest.csv", index=False)
     t = pd.DataFrame(table)
     command = "python scripts/check_steady_start.py" + (" --points grid" if args.points == "grid" else "")
     lines = ["# Steady start against long runs from rest", "",
@@ -147,9 +161,13 @@ def main() -> int:
              "| start | steps per run | ok / settled | max err of ok (%) | p95 err of ok (%) | ok but off > 0.3 % "
              "| flagged but within 0.3 % | wall (s) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    def num(x, fmt):
+        return "-" if not np.isfinite(x) else format(x, fmt)
+
     for _, row in t.iterrows():
-        lines.append(f"| {row.start} | {row.steps_per_run:.3g} | {row.ok} / {row.of} | {row.max_abs_err_ok_pct:.2f} | "
-                     f"{row.p95_abs_err_ok_pct:.2f} | {row.ok_but_off} | {row.flagged_but_within} | {row.wall_s:.0f} |")
+        lines.append(f"| {row.start} | {num(row.steps_per_run, '.3g')} | {row.ok} / {row.of} | "
+                     f"{row.max_abs_err_ok_pct:.2f} | {row.p95_abs_err_ok_pct:.2f} | {row.ok_but_off} | "
+                     f"{row.flagged_but_within} | {num(row.wall_s, '.0f')} |")
     (args.out / "steady_vs_rest.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
