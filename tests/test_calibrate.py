@@ -139,3 +139,26 @@ def test_runs_counts_every_simulated_run(clean, monkeypatch):
     assert res["runs"] == sum(counted) and len(counted) >= 4  # screening, two starts' Jacobians and trials
     with pytest.raises(ValueError, match="screen_span"):
         cal.fit(clean, params=PARAMS[:1], config=CFG, screen=3, screen_span=1.0)
+
+
+def test_a_start_whose_jacobian_is_not_finite_ends_there():
+    # a derivative that could not be taken (a difference run outside the model) gives no step: stepping
+    # on it would ask the model at parameters that are not numbers
+    asked = []
+
+    def evaluate(q, jac):
+        asked.append(np.array(q))
+        J = np.array([[np.nan, 1.0], [1.0, 2.0], [0.5, 0.1]]) if jac else None
+        return np.array([1.0, 2.0, 3.0]), J, np.zeros(3, int)
+
+    out = cal._lm(evaluate, np.zeros(2), 3, ("a", "b"), 5, np.full(2, -1.0), np.full(2, 1.0), 1e-4, None, 0)
+    assert len(asked) == 1 and np.array_equal(out["q"], np.zeros(2))
+    assert "derivative" in out["stopped"]
+
+
+def test_a_fit_next_to_a_curve_outside_the_model_ends(clean):
+    # the free speed 0.6 % above the rated 86 r/min: its difference run at -1 % is a motor whose torque
+    # rises with speed, outside the model; that start ends where it is, and the fit returns
+    res = cal.fit(clean, params=("husm_free_speed_rpm",), start={"husm_free_speed_rpm": 86.5}, config=CFG,
+                  iterations=3)
+    assert res["runs"] > 0 and res["starts"][0]["stopped"]

@@ -169,6 +169,23 @@ def test_a_queue_runs_only_its_first_n_items():
     assert steps[0] == steps[1]
 
 
+def test_a_design_outside_the_model_is_not_run_and_is_reported_infeasible():
+    # a motor whose free speed is below its rated speed (its torque rising with speed: the run runs away)
+    # and a field that is not a number (no step count: a period that never ends) are never run
+    p = jaxworm.PROTOTYPE
+    rows = [p, p.replace(husm_free_speed_rpm=85.0), p.replace(stack_length_m=float("nan")), p]
+    designs = jax.tree_util.tree_map(lambda *x: np.stack(x), *rows)
+    infeasible = engine.observables.STATUS["infeasible"]
+    load = np.full(4, 300.0)
+    for r in (engine.run_points(designs, np.ones(4), load, np.full(4, 135.0), STEADY),
+              peak.peak_over_frequency(designs, np.ones(4), load, [103.0, 147.0], STEADY, refine_points=1)):
+        assert r["status"].tolist() == [0, infeasible, infeasible, 0]
+        assert np.all(np.isnan(r["speed_m_per_s"][1:3])) and np.all(np.isfinite(r["speed_m_per_s"][[0, 3]]))
+        steps = r["n_steps"] if "n_steps" in r else r["steps"]
+        assert np.all(steps[1:3] == 0) and steps[0] == steps[3] > 0
+    assert r["runs"].tolist()[1:3] == [0, 0]  # the peak search's
+
+
 def test_designs_are_derived_in_blocks_each_row_as_alone(monkeypatch):
     # 40 rows (35 distinct) derived in blocks of DERIVE_BLOCK: two calls of one compiled derivation,
     # and every row bit for bit as derived alone (in a block of its own)

@@ -64,6 +64,17 @@ def test_model_limits():
     assert value("casing_end_bore") == pytest.approx((43e-3, 11e-3))
 
 
+def test_a_motor_curve_that_does_not_fall_is_outside_the_model():
+    # the bilinear HUSM curve falls from T_b at rest through (n_r, T_r) to zero torque at n_f: with n_f at
+    # or below n_r its upper branch rises with speed (or is a division by zero), and the runs run away
+    assert ROWS["motor_speed_curve"]["margin"] == pytest.approx(1.0 - 86.0 / 114.6)
+    assert ROWS["motor_torque_curve"]["margin"] == pytest.approx(0.4)  # (0.10 - 0.06) / 0.10
+    for bad in ({"husm_free_speed_rpm": 85.9}, {"husm_free_speed_rpm": 86.0}, {"husm_rated_torque_Nm": 0.12},
+                {"husm_rated_speed_rpm": 0.0}, {"husm_rated_torque_Nm": 0.0}):
+        assert not bool(fct.feasible(PROTOTYPE.replace(**bad))), bad
+    assert bool(fct.feasible(PROTOTYPE.replace(husm_free_speed_rpm=86.5)))
+
+
 def test_fits():
     # the screw with 0.5 mm radial clearance in the ring's bore of 15.6 / 1.4 = 11.143 mm
     assert value("screw_in_stack_bore") == pytest.approx((11e-3, 11.142857e-3))

@@ -491,7 +491,8 @@ def _calibrate_fit(args, data, params, start, cfg, log) -> int:
                   screen=args.screen, starts=args.starts, seed=args.seed, log=log)
     res["seconds"] = time.perf_counter() - t
     for i, st in enumerate(res["starts"]):
-        print(f"start {i}: rms {st['rms_mm_s']:.4f} mm/s from " + " ".join(f"{p}={st['start'][p]:.4g}" for p in params))
+        print(f"start {i}: rms {st['rms_mm_s']:.4f} mm/s from " + " ".join(f"{p}={st['start'][p]:.4g}" for p in params)
+              + (f"; stopped: {st['stopped']}" if st["stopped"] else ""))
     print(f"\nfitted ({len(data.load_N)} rows, rms residual {res['rms_mm_s']:.4f} mm/s, {res['seconds']:.0f} s):")
     for p in params:
         print(f"  {p:32s} {res['fitted'][p]:.6g}  (start {res['start'][p]:.6g}, {_fit_error_text(res, p)})")

@@ -548,9 +548,10 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("sensitivity", help=COMMANDS["sensitivity"],
-                       description="Sample the eight continuous factors together (Saltelli's scheme on Latin "
-                       "hypercubes, N (d + 2) designs) and estimate first-order and total Sobol indices of the "
-                       "power density at each load; write DIR/sensitivity.csv, samples.csv and sensitivity.png.")
+                       description="Sample the eight continuous factors together (Saltelli's scheme on a "
+                       "scrambled Sobol' sample, N (d + 2) designs) and estimate first-order and total Sobol "
+                       "indices of the power density at each load; write DIR/sensitivity.csv, samples.csv and "
+                       "sensitivity.png.")
     p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="folder for the results")
     p.add_argument("--samples", type=positive_int, default=defaults.SENSITIVITY_SAMPLES, metavar="N",
                    help=f"base sample size N, a power of two (scrambled Sobol' points; designs = N x 10; default "

@@ -38,10 +38,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxworm.physics import limits
 from jaxworm.physics.design import Design
 from jaxworm.physics.model import derive, direction_weight, hang_load
 
-from . import loop, search, steady, timestep
+from . import loop, observables, search, steady, timestep
 
 # DEFAULT_BATCH, lanes per kernel call on a CPU (32 design-states of ~1 kB stay in the core's caches:
 # results/benchmarks/study.md), and QUEUE_LANES, items queued per kernel call in lanes (the ``batch``
@@ -77,10 +78,12 @@ def design_costs(designs, push):
 
 
 def _models(designs, push):
-    """Lumped parameters and critical time step of every design of a batch."""
+    """Lumped parameters and critical time step of every design of a batch; the step is NaN for a design
+    outside the model (:func:`jaxworm.physics.limits.valid`: a non-positive or non-numeric dimension, a
+    motor curve that does not fall, ...), which is never run."""
     def one(d, w):
         m = derive(d, w)
-        return m, timestep.critical_time_step(m)
+        return m, jnp.where(limits.valid(d), timestep.critical_time_step(m), jnp.nan)
 
     return jax.vmap(one)(designs, push)
 
@@ -142,7 +145,7 @@ def derive_all(designs: Design, push):
     spend again for every run of the same design. Distinct rows are derived in blocks of
     :data:`DERIVE_BLOCK` rows (the last block padded by repeating its last row), so one compiled
     derivation serves every batch and no padding of a queue is derived; the values are the same bit
-    for bit as deriving each row's own.
+    for bit as deriving each row's own. A row outside the model has a NaN critical step (:func:`_models`).
     """
     push = np.atleast_1d(np.asarray(push, float))
     first, inverse = _unique_rows(designs, push)
@@ -176,6 +179,8 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
     ``frequency_Hz``, ``speed_m_per_s``, ``steadiness``, ``status`` (the worst status seen where no run was
     usable), ``accel_periods`` and ``dt_s``; ``mass_kg``; ``n_steps`` and ``runs`` of all the point's runs;
     and the runs made, in order, as ``log_frequency_Hz``, ``log_speed_m_per_s``, ``log_status`` (n, max runs).
+    A point whose design is outside the model (no critical step, :func:`derive_all`) is not run: status
+    ``infeasible``, no frequency, speed or steps.
     """
     config = RunConfig() if config is None else config
     load = np.atleast_1d(np.asarray(load_N, float))
@@ -212,23 +217,30 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
         return _finish(out, load)
     models, crit = derive_all(designs, push)
     models = hang_load(models, load, hung)
+    runnable = np.isfinite(crit) & (crit > 0.0)  # designs outside the model have no step: never run
+    for key in out:
+        out[key][~runnable] = 0.0 if key in ("accel_periods", "n_steps", "runs", "log_steps",
+                                             "log_accel_periods") else np.nan
+    out["status"][~runnable] = observables.STATUS["infeasible"]
+    out["log_status"][~runnable] = -1
     timestep.check_time_step(config.dt_s, crit)
-    if dt_cap_s is not None and not np.all(dt_cap <= crit):
-        worst = int(np.argmax(dt_cap / crit))
+    if dt_cap_s is not None and not np.all(dt_cap[runnable] <= crit[runnable]):
+        worst = int(np.argmax(np.where(runnable, dt_cap / np.where(runnable, crit, 1.0), -np.inf)))
         timestep.check_time_step(dt_cap[worst], crit[worst])
     x = np.log(grid)
     spec = search.Spec(x, cells, np.full(n, float(tol)), np.full(n, float(gain_tol)),
                        np.full(n, int(max_refine), np.int32))
     # cost estimate for the order: the first run's shortest plan at the grid's middle cell, and the cells
     mid = grid[np.arange(n), (cells - 1) // 2]
-    bound = np.where(np.isfinite(dt_cap), dt_cap, timestep.SAFETY * crit)
+    bound = np.where(np.isfinite(dt_cap), dt_cap, timestep.SAFETY * np.where(runnable, crit, 1.0))
     least = config.warm_periods + min(config.accel_periods, steady.ACCEL_MIN_PERIODS) + config.settle_periods
     cost = (least + config.n_measure) * timestep.steps_per_period(mid, bound) * (cells + max_refine)
     order = np.argsort(-cost, kind="stable")
+    order = order[runnable[order]]
     static = dict(config=config.static_part(), lanes=lanes, max_runs=log_runs)
     rule = settling_tuple(settling)
-    done = 0
-    for start in range(0, n, queue):
+    done = n - order.size
+    for start in range(0, order.size, queue):
         sel = order[start:start + queue]
         idx = np.concatenate([sel, np.full(queue - sel.size, sel[-1])])  # one shape; the padding is not run
         items = loop.Item(take(models, idx), crit[idx], dt_cap[idx], load[idx], take(spec, idx))

@@ -89,8 +89,13 @@ def usable_step(dt, critical_dt, frequency_Hz):
 
 def check_time_step(dt_s, critical_s) -> float:
     """The step bound of runs whose critical steps are ``critical_s``: ``dt_s`` if it is within the
-    smallest (else :class:`TimeStepTooLarge`, naming the step to use), or ``SAFETY`` times that one."""
-    crit = float(np.min(critical_s))
+    smallest (else :class:`TimeStepTooLarge`, naming the step to use), or ``SAFETY`` times that one.
+    Designs outside the model have no critical step (NaN, :func:`jaxworm.engine.batch.derive_all`) and
+    are never run: they bound nothing (with none left, NaN)."""
+    crit = np.asarray(critical_s, float).reshape(-1)
+    crit = float(np.min(crit[np.isfinite(crit)])) if np.isfinite(crit).any() else math.nan
+    if math.isnan(crit):
+        return math.nan if dt_s is None else float(dt_s)
     if dt_s is None:
         return SAFETY * crit
     if not float(dt_s) <= crit:

@@ -12,8 +12,9 @@ vmappable, differentiable where the optimiser needs it), its formula and source 
 Three kinds:
 
 * ``model``: where the model itself holds (a coil the torsion-spring law describes, a stator inside
-  the range of the HUSM laws, a self-locking thread, a thread with a core, nuts and casing ends that
-  are rings). Outside them a design is ``infeasible`` everywhere and never run.
+  the range of the HUSM laws, a motor curve whose torque falls with speed, a self-locking thread, a
+  thread with a core, nuts and casing ends that are rings). Outside them a design is ``infeasible``
+  everywhere and never run.
 * ``fit``: the parts go together -- the screw through the stack's bore and the coupler's coil, the
   nuts, the stack with its preload springs and the support plates in the tube, the stators in the
   casings, the nuts and supports in the tube's length. The growing envelope
@@ -85,6 +86,10 @@ LIMITS: tuple[Limit, ...] = (
     Limit("spring_index", "model", "coupler spring index D/d (the torsion-spring law's coil)", "-", lower=True),
     Limit("stator_range_low", "model", "stator diameter, at least the HUSM laws' 30 mm", "mm", lower=True),
     Limit("stator_range_high", "model", "stator diameter, at most the HUSM laws' 70 mm", "mm"),
+    Limit("motor_speed_curve", "model", "HUSM rated speed, below its free speed (a torque falling with speed)",
+          "r/min"),
+    Limit("motor_torque_curve", "model", "HUSM rated torque, below its stall torque (a torque falling with speed)",
+          "N m"),
     Limit("self_locking", "model", "thread pitch-angle tangent, below the flank friction's (self-locking)", "-"),
     Limit("thread_core", "model", "thread depth 2 x 0.613 P, less than the screw diameter", "mm", scale=1e-3),
     Limit("nut_ring", "model", "nut outer diameter, larger than the screw's bore", "mm", lower=True, scale=1e-3),
@@ -282,6 +287,10 @@ def evaluate(d: Design, load_N=0.0) -> dict:
         "spring_index": (d.coupler_coil_diameter_m / d.coupler_wire_diameter_m, MIN_SPRING_INDEX),
         "stator_range_low": (d.stator_diameter_mm, motor.STATOR_DIAMETER_RANGE_MM[0]),
         "stator_range_high": (d.stator_diameter_mm, motor.STATOR_DIAMETER_RANGE_MM[1]),
+        # the bilinear curve of motor.torque_at_speed falls on both branches only where n_r < n_f and T_r < T_b
+        # (the stator's scaling keeps both ratios)
+        "motor_speed_curve": (d.husm_rated_speed_rpm, d.husm_free_speed_rpm),
+        "motor_torque_curve": (d.husm_rated_torque_Nm, d.husm_stall_torque_Nm),
         "self_locking": (jnp.tan(clamp.pitch_angle(d.thread_lead_m, r_m)),
                          jnp.tan(clamp.flank_friction_angle(d.thread_friction, d.thread_half_angle_rad))),
         "thread_core": (_D3 * d.thread_lead_m, d.screw_diameter_m),
@@ -336,7 +345,8 @@ def margin_array(d: Design, load_N=0.0, kinds=None):
 
 
 def positive_dimensions(d: Design) -> dict:
-    """The dimensions that must be > 0 for the model to describe anything (``{message: value}``)."""
+    """The dimensions (and motor-curve values) that must be > 0 for the model to describe anything
+    (``{message: value}``)."""
     return {
         "coupler wire diameter must be > 0": d.coupler_wire_diameter_m,
         "housing tube wall must be > 0": d.tube_wall_m,
@@ -346,6 +356,8 @@ def positive_dimensions(d: Design) -> dict:
         "thread lead must be > 0": d.thread_lead_m,
         "stack diameter must be > 0": d.stack_outer_diameter_m,
         "stack length must be > 0": d.stack_length_m,
+        "HUSM rated speed must be > 0": d.husm_rated_speed_rpm,
+        "HUSM rated torque must be > 0": d.husm_rated_torque_Nm,
     }
 
 

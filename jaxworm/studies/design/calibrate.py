@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -137,7 +138,8 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
     parameters change), so ``screen`` > 0 first evaluates that many Latin-hypercube points within
     ``screen_span`` times the start either way (plain runs) and LM runs from the ``starts`` best
     points found (the start included); the lowest minimum wins. Returns the fitted values, standard
-    errors, correlations, residuals, the iteration log of the winning start, every start's end and
+    errors, correlations, residuals, the iteration log of the winning start, every start's end (and why
+    it ``stopped`` early, if it did: a point with no speed or no derivative, outside the model) and
     ``runs``, the simulated runs in all (screening, Jacobians and trial steps). ``at_bound`` names the
     parameters that end on a bound and ``dof`` is the rows less the parameters not on one: a
     parameter on a bound, and every parameter when ``dof`` is 0, gets no standard error (NaN).
@@ -219,7 +221,8 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
         "history": history,
         "screened": screened,
         "starts": [{"start": dict(zip(params, np.exp(e["q0"]).tolist())),
-                    "end": dict(zip(params, np.exp(e["q"]).tolist())), "rms_mm_s": float(np.sqrt(e["cost"] / n))}
+                    "end": dict(zip(params, np.exp(e["q"]).tolist())), "rms_mm_s": float(np.sqrt(e["cost"] / n)),
+                    "stopped": e["stopped"]}
                    for e in ends],
         "runs": runs,
     }
@@ -265,17 +268,32 @@ def _covariance(J, cost: float, n: int, free) -> tuple[np.ndarray, int]:
 # rejects a step whose runs fail and raises lambda. In least_squares a failed run next to an accepted
 # point puts a NaN into the finite-difference Jacobian, and it raises; with those entries zeroed its
 # trust region collapses on the failed trial runs and it stops far above the residual this loop reaches.
+def _cost(resid) -> float:
+    """The sum of squares; inf where a row has no speed (a run outside the model: no usable point)."""
+    c = float(resid @ resid)
+    return c if np.isfinite(c) else math.inf
+
+
 def _lm(evaluate, q, n, params, iterations, log_lo, log_hi, tol, log, label):
-    """Levenberg-Marquardt from ``q``: the end point, its residuals, Jacobian and history."""
+    """Levenberg-Marquardt from ``q``: the end point, its residuals, Jacobian and history, and why it
+    ``stopped`` early ("" where it converged or ran its iterations). A point whose residuals or
+    derivatives are not all finite (a run, or a difference run, outside the model) ends the start there:
+    a step from it would be no number."""
     q0 = q
     lam = 1e-2
     resid, J, status = evaluate(q, True)
-    cost = float(resid @ resid)
+    cost = _cost(resid)
+    stopped = ""
     history = [{"start": label, "iteration": 0, **dict(zip(params, np.exp(q).tolist())),
                 "rms_mm_s": float(np.sqrt(cost / n)), "lambda": lam}]
     if log:
         log(history[-1])
     for it in range(1, iterations + 1):
+        if not np.isfinite(cost) or not np.all(np.isfinite(J)):
+            what = "speed" if not np.isfinite(cost) else "derivative"
+            stopped = (f"no {what} at every row (a run {'' if what == 'speed' else 'of the differences '}"
+                       "outside the model)")
+            break
         A = J.T @ J
         g = J.T @ resid
         accepted = False
@@ -283,8 +301,8 @@ def _lm(evaluate, q, n, params, iterations, log_lo, log_hi, tol, log, label):
             step = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
             q_new = np.clip(q + step, log_lo, log_hi)
             r_new, _, _ = evaluate(q_new, False)
-            c_new = float(r_new @ r_new)
-            if np.isfinite(c_new) and c_new < cost:
+            c_new = _cost(r_new)
+            if c_new < cost:
                 accepted = True
                 break
             lam *= 10.0
@@ -294,11 +312,12 @@ def _lm(evaluate, q, n, params, iterations, log_lo, log_hi, tol, log, label):
         q, lam = q_new, max(lam / 10.0, 1e-6)
         improvement = (cost - c_new) / max(cost, 1e-30)
         resid, J, status = evaluate(q, True)
-        cost = float(resid @ resid)
+        cost = _cost(resid)
         history.append({"start": label, "iteration": it, **dict(zip(params, np.exp(q).tolist())),
                         "rms_mm_s": float(np.sqrt(cost / n)), "lambda": lam})
         if log:
             log(history[-1])
         if rel_change < tol or improvement < 1e-6:
             break
-    return {"q0": q0, "q": q, "resid": resid, "J": J, "status": status, "history": history, "cost": cost}
+    return {"q0": q0, "q": q, "resid": resid, "J": J, "status": status, "history": history, "cost": cost,
+            "stopped": stopped}
