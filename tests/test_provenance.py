@@ -151,3 +151,24 @@ def test_sensitivity_uncertainty_and_pareto_write_a_record_beside_every_table(tm
     assert main(["pareto", "--samples", "4", "--materials", "2A12", "--out", str(table), "--format", "pdf"]) == 0
     check_tables(tmp_path, ["front.csv"])
     assert table.with_suffix(".pdf").is_file()
+
+
+
+def test_the_commit_is_read_as_a_command_starts(monkeypatch):
+    # a long run's record names the code it started with, not what the checkout holds when it ends
+    import jaxworm.cli as cli
+    from jaxworm.io import tables
+
+    order = []
+    monkeypatch.setattr(tables, "git_commit", lambda: order.append("commit"))
+    build_parser = cli.build_parser
+
+    def build(commands):
+        parser = build_parser(commands)
+        for sub in parser.commands.values():
+            sub.set_defaults(func=lambda args: order.append("command") or 0)
+        return parser
+
+    monkeypatch.setattr(cli, "build_parser", build)
+    assert main(["check", "--load", "300"]) == 0
+    assert order == ["commit", "command"]

@@ -116,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     if extra:  # said by the sub-command's parser: ``jaxworm CMD: error: ...``, with a hint
         command = parser.commands[args.command]
         command.error(_unrecognized(command, extra))
+    from jaxworm.io.tables import git_commit
+
+    git_commit()  # read (and kept) as the command starts: a long run's record names the code it started with
     try:
         return int(args.func(args) or 0)
     except (UsageError, ValueError, OSError) as exc:

@@ -52,7 +52,8 @@ def _plain(x):
 def git_commit() -> dict | None:
     """The git commit of the checkout jaxworm is imported from and whether its ``jaxworm/`` differs
     from it (``{"commit": ..., "dirty": ...}``); None when jaxworm is no checkout (an installed wheel)
-    or git is missing."""
+    or git is missing. Read once a process: the command line reads it as a command starts, so a run's
+    record names the code it started with even when the checkout changes while it runs."""
     package = Path(__file__).resolve().parents[1]
     root = package.parent
     if not (root / ".git").exists():
