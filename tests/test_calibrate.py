@@ -162,3 +162,8 @@ def test_a_fit_next_to_a_curve_outside_the_model_ends(clean):
     res = cal.fit(clean, params=("husm_free_speed_rpm",), start={"husm_free_speed_rpm": 86.5}, config=CFG,
                   iterations=3)
     assert res["runs"] > 0 and res["starts"][0]["stopped"]
+
+
+def test_a_start_outside_the_model_is_refused_with_its_limit(clean):
+    with pytest.raises(ValueError, match="starting design is outside the model: motor_speed_curve"):
+        cal.fit(clean, params=PARAMS, start={"husm_free_speed_rpm": 80.0}, config=CFG)

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxworm.engine.plans import RunConfig
+from jaxworm.physics import factors as fct
 from jaxworm.physics.design import Design
 from jaxworm.physics.model import direction_weight
 
@@ -142,7 +143,9 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
     it ``stopped`` early, if it did: a point with no speed or no derivative, outside the model) and
     ``runs``, the simulated runs in all (screening, Jacobians and trial steps). ``at_bound`` names the
     parameters that end on a bound and ``dof`` is the rows less the parameters not on one: a
-    parameter on a bound, and every parameter when ``dof`` is 0, gets no standard error (NaN).
+    parameter on a bound, and every parameter when ``dof`` is 0, gets no standard error (NaN). A starting
+    design outside the model (:func:`jaxworm.physics.factors.check_factors`) is a ``ValueError`` naming
+    its limits.
     """
     from jaxworm.physics.prototype import PROTOTYPE
 
@@ -151,6 +154,9 @@ def fit(data: Data, *, params: Sequence[str] = DEFAULT_PARAMETERS, design: Desig
         d0 = d0.replace(**{k: float(v) for k, v in start.items()})
     params = tuple(params)
     check_params(params, d0)
+    problems = fct.check_factors(None, base=d0, envelope="fixed")  # the start as given (no envelope regrown)
+    if problems:
+        raise ValueError("the starting design is outside the model: " + "; ".join(problems))
     if screen > 0 and not screen_span > 1.0:
         raise ValueError(f"screen_span must be > 1 (the box is start / span .. start x span), got {screen_span}")
     n, k = len(data.load_N), len(params)
