@@ -269,17 +269,17 @@ def _covariance(J, cost: float, n: int, free) -> tuple[np.ndarray, int]:
     return cov, dof
 
 
-# Why this loop and not scipy.optimize.least_squares (trust-region reflective on the same bounds and
-# Jacobian): runs of the model fail (statuses other than ok) in parts of parameter space. This loop
-# rejects a step whose runs fail and raises lambda. In least_squares a failed run next to an accepted
-# point puts a NaN into the finite-difference Jacobian, and it raises; with those entries zeroed its
-# trust region collapses on the failed trial runs and it stops far above the residual this loop reaches.
 def _cost(resid) -> float:
     """The sum of squares; inf where a row has no speed (a run outside the model: no usable point)."""
     c = float(resid @ resid)
     return c if np.isfinite(c) else math.inf
 
 
+# Why this loop and not scipy.optimize.least_squares (trust-region reflective on the same bounds and
+# Jacobian): runs of the model fail (statuses other than ok) in parts of parameter space. This loop
+# rejects a step whose runs fail and raises lambda. In least_squares a failed run next to an accepted
+# point puts a NaN into the finite-difference Jacobian, and it raises; with those entries zeroed its
+# trust region collapses on the failed trial runs and it stops far above the residual this loop reaches.
 def _lm(evaluate, q, n, params, iterations, log_lo, log_hi, tol, log, label):
     """Levenberg-Marquardt from ``q``: the end point, its residuals, Jacobian and history, and why it
     ``stopped`` early ("" where it converged or ran its iterations). A point whose residuals or
