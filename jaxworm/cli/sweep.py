@@ -481,7 +481,9 @@ def cmd_sensitivity(args) -> int:
             write_table(res.indices, out / "sensitivity.csv", meta, float_format="%.4g")
             _figure(sensitivity_bars, res.indices, out / fig, dpi=args.dpi,
                     title=f"Sobol indices of power density (Saltelli/Jansen, N = {args.samples}, "
-                    f"{res.n_designs} designs; bars: 95% bootstrap intervals)")
+                    f"{res.n_designs} designs; bars: 95% bootstrap intervals)\n{res.unusable} of "
+                    f"{res.n_designs * len(plan.loads_N)} (design, load) points without a usable run (a design "
+                    "that cannot be built, or no speed) count as 0 W/kg")
         sw.ChunkStore.discard(store)
     wall = time.perf_counter() - t0
     print(f"sensitivity: {res.n_designs} designs x {len(plan.loads_N)} loads, {res.unusable} without a usable run; "
