@@ -156,12 +156,13 @@ def test_a_start_whose_jacobian_is_not_finite_ends_there():
     assert "derivative" in out["stopped"]
 
 
-def test_a_fit_next_to_a_curve_outside_the_model_ends(clean):
+def test_a_fit_started_next_to_the_models_edge_reaches_the_minimum(clean):
     # the free speed 0.6 % above the rated 86 r/min: its difference run at -1 % is a motor whose torque
-    # rises with speed, outside the model; that start ends where it is, and the fit returns
-    res = cal.fit(clean, params=("husm_free_speed_rpm",), start={"husm_free_speed_rpm": 86.5}, config=CFG,
-                  iterations=3)
-    assert res["runs"] > 0 and res["starts"][0]["stopped"]
+    # rises with speed, outside the model; the one-sided derivative still points the way
+    res = cal.fit(clean, params=PARAMS, start={"husm_free_speed_rpm": 86.5}, config=CFG, iterations=8)
+    assert res["starts"][0]["stopped"] == ""
+    for p in PARAMS:
+        assert res["fitted"][p] == pytest.approx(getattr(TRUTH, p), rel=0.02), p
 
 
 def test_a_start_outside_the_model_is_refused_with_its_limit(clean):

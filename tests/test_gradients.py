@@ -171,3 +171,21 @@ def test_material_is_applied_to_every_point():
     r = grd.factor_gradients([700.0], [100.0], material="2A12", config=CFG)
     assert np.all(np.isfinite(r["d_power_density"]))
     assert r["mass_kg"][0] < float(jaxworm.PROTOTYPE.misc_mass_kg) + 0.82  # the aluminium tube is lighter
+
+
+def test_a_difference_whose_one_side_is_outside_the_model_is_taken_from_the_other():
+    # the free speed 0.5 % above the fixed 86 r/min rated speed: its run at -1 % is a motor curve that
+    # does not fall (outside the model, never run), so the derivative is the forward difference of the
+    # centre and the +1 % run, and flagged as no clean central difference
+    fmap = grd.FieldMap(("husm_free_speed_rpm",))
+    base = grd.base_batch(None, 1)
+    theta = np.array([[86.43, 140.0]])
+    r = grd.central_differences(base, theta, 1.0, [300.0], to_design=fmap, config=CFG, columns=[0])
+    bound = grd.step_bounds(grd.designs_at(base, theta, to_design=fmap), [1.0], CFG)
+    step = 0.01 * 86.43
+    rows = np.array([[86.43, 140.0], [86.43 + step, 140.0]])
+    plain = grd.plain_values(grd.base_batch(None, 2), rows, 1.0, [300.0, 300.0], to_design=fmap, config=CFG,
+                             dt_cap_s=np.repeat(bound, 2))
+    forward = (plain["speed_m_per_s"][1] - plain["speed_m_per_s"][0]) / step
+    assert np.isfinite(r["d_speed"][0, 0]) and r["d_speed"][0, 0] == pytest.approx(forward, rel=1e-12)
+    assert not r["d_ok"][0, 0]

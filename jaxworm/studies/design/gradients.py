@@ -25,6 +25,10 @@ Hazards handled
   :mod:`jaxworm.studies.design.optimize` instead makes the frequency an optimisation variable.
 * Failed runs: a difference is ``d_ok`` only where both of its runs are usable (status ``ok`` or
   ``not_steady``).
+* The model's edge: where one side of a difference is a design outside the model (status
+  ``infeasible``, never run: a motor curve that no longer falls, a thread no longer self-locking) and
+  the centre is inside, the derivative is the one-sided difference of the centre and the other side
+  (first order, and not ``d_ok``), so that a fit or a descent next to the edge keeps a direction.
 """
 
 from __future__ import annotations
@@ -164,7 +168,8 @@ def central_differences(base: Design, theta, push, load_N, *, to_design, rel_ste
     is included, and every run of a point takes the centre design's step bound (held at the same
     steps per period where the frequency, the last column, moves). Returns the centre values and
     ``d_speed``, ``d_mass``, ``d_power_density``, ``d_ok`` of shape (n, k+1) (NaN in columns not asked
-    for; ``d_ok`` is False where either side failed to run cleanly), ``dt_s`` (n,) and ``runs``.
+    for; ``d_ok`` is False where either side failed to run cleanly; a side outside the model leaves the
+    one-sided difference of the other, see the module docstring), ``dt_s`` (n,) and ``runs``.
     """
     theta = np.atleast_2d(np.asarray(theta, float))
     n, kk = theta.shape
@@ -196,12 +201,17 @@ def central_differences(base: Design, theta, push, load_N, *, to_design, rel_ste
     centre = np.arange(n) * per
     for key in ("speed_m_per_s", "mass_kg", "power_density_W_per_kg", "status", "steadiness", "dt_s"):
         out[key] = res[key][centre]
+    outside = res["status"] == observables.STATUS["infeasible"]
     for i in range(n):
         for c, j in enumerate(cols):
             r = i * per + 1 + 2 * c
+            # a side outside the model (never run) leaves the one-sided difference of the other and the centre
+            hi, lo, span = r, r + 1, steps[i, j]
+            if outside[r] != outside[r + 1] and not outside[centre[i]]:
+                hi, lo, span = (centre[i], r + 1, 0.5 * span) if outside[r] else (r, centre[i], 0.5 * span)
             for key, src in (("d_speed", "speed_m_per_s"), ("d_mass", "mass_kg"),
                              ("d_power_density", "power_density_W_per_kg")):
-                out[key][i, j] = (res[src][r] - res[src][r + 1]) / steps[i, j]
+                out[key][i, j] = (res[src][hi] - res[src][lo]) / span
             out["d_ok"][i, j] = bool(np.all(_usable(res["status"][r:r + 2])))
     out["rel_step"] = h
     out["runs"] = len(rows)
