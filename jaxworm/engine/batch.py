@@ -336,5 +336,6 @@ def operating_grid(design: Design, loads_N, frequencies_Hz, direction: str = "pu
 
 
 def critical_time_steps(designs: Design, push) -> np.ndarray:
-    """Critical step (s) of every design in a batch (:func:`jaxworm.engine.timestep.critical_time_step`)."""
+    """Critical step (s) of every design in a batch (:func:`jaxworm.engine.timestep.critical_time_step`);
+    NaN for a design outside the model (:func:`derive_all`), which has none."""
     return np.asarray(derive_all(designs, push)[1], float)
