@@ -225,7 +225,7 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
     out["log_status"][~runnable] = -1
     timestep.check_time_step(config.dt_s, crit)
     if dt_cap_s is not None and not np.all(dt_cap[runnable] <= crit[runnable]):
-        worst = int(np.argmax(np.where(runnable, dt_cap / np.where(runnable, crit, 1.0), -np.inf)))
+        worst = int(np.nanargmax(dt_cap / crit))  # NaN where a design has no step
         timestep.check_time_step(dt_cap[worst], crit[worst])
     x = np.log(grid)
     spec = search.Spec(x, cells, np.full(n, float(tol)), np.full(n, float(gain_tol)),

@@ -295,10 +295,11 @@ def _lm(evaluate, q, n, params, iterations, log_lo, log_hi, tol, log, label):
     if log:
         log(history[-1])
     for it in range(1, iterations + 1):
-        if not np.isfinite(cost) or not np.all(np.isfinite(J)):
-            what = "speed" if not np.isfinite(cost) else "derivative"
-            stopped = (f"no {what} at every row (a run {'' if what == 'speed' else 'of the differences '}"
-                       "outside the model)")
+        if not np.isfinite(cost):
+            stopped = "no speed at every row (a run outside the model)"
+            break
+        if not np.all(np.isfinite(J)):
+            stopped = "no derivative at every row (a run of the differences outside the model)"
             break
         A = J.T @ J
         g = J.T @ resid
