@@ -232,7 +232,7 @@ class Run:
     power_density_W_per_kg: float
     mass_kg: float
     status: str
-    steadiness: float  # relative change of speed still to come (ok below the config's steady_tol)
+    steadiness: float  # relative change of speed still to come (ok below the config's steady_tol, or peak_tol)
     dt_s: float  # the run's time step
     n_steps: int  # steps simulated
 

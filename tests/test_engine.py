@@ -9,7 +9,7 @@ import pytest
 
 import jaxworm
 from jaxworm.engine import batch as engine
-from jaxworm.engine import loop, peak, search, steady, timestep
+from jaxworm.engine import loop, observables, peak, search, steady, timestep
 from jaxworm.engine.plans import RunConfig
 from jaxworm.studies.sweeps.sweep import Case, Settling, case_designs
 
@@ -163,7 +163,8 @@ def test_a_queue_runs_only_its_first_n_items():
     x = jnp.log(jnp.full((4, 1), 300.0))
     spec = search.Spec(x, jnp.ones(4, jnp.int32), jnp.zeros(4), jnp.zeros(4), jnp.zeros(4, jnp.int32))
     items = loop.Item(m, crit, jnp.full(4, jnp.inf), jnp.full(4, 500.0), spec)
-    rec = engine._queue(items, np.int32(2), 0.0, (0.0, 0.0, 0.0), 0.01, config=cfg.static_part(), lanes=2, max_runs=1)
+    rec = engine._queue(items, np.int32(2), 0.0, (0.0, 0.0, 0.0), 0.01, 0.01,
+                        config=cfg.static_part(), lanes=2, max_runs=1)
     steps = np.asarray(rec.steps)
     assert np.all(steps[:2] > 0) and np.all(steps[2:] == 0)
     assert steps[0] == steps[1]
@@ -338,6 +339,47 @@ def test_a_point_searched_alone_equals_it_in_a_batch_and_under_another_cut():
         for key in keys:
             np.testing.assert_array_equal(part[key], whole[key][cut])
     assert np.all(whole["runs"] >= 3) and np.all(whole["status"] <= 1)
+
+
+@pytest.mark.parametrize("speed, remaining, best, expected", [
+    (1.0, 0.02, np.nan, 0.003),  # the first run of a point may be its best
+    (1.02, 0.0, 1.01, 0.003),  # faster than the best so far
+    (1.0, 0.02, 1.01, 0.003),  # slower, but may be faster within its own remaining change
+    (1.0, 0.005, 1.01, 0.01),  # slower even with it: it only ranks frequencies
+    (1.0, np.inf, 1.01, 0.003),  # no window: no bound on what is to come
+    (-1.0, 0.5, -0.4, 0.01),  # driven back by the load: -1 + |-1| 0.5 = -0.5 is still below -0.4
+    (0.05, 0.02, np.nan, 0.01),  # stalled: below the floor of 0.1 the speed is nothing
+    (-0.05, 0.02, np.nan, 0.01),
+])
+def test_a_run_that_may_be_its_points_best_is_asked_the_peak_tolerance(speed, remaining, best, expected):
+    got = loop.asked_tol(jnp.asarray(speed), jnp.asarray(remaining), jnp.asarray(best), 0.01, 0.003, 0.1)
+    assert float(got) == expected
+    # a peak tolerance looser than the run's own asks nothing looser
+    assert float(loop.asked_tol(jnp.asarray(speed), jnp.asarray(remaining), jnp.asarray(best), 0.01, 0.05)) == 0.01
+
+
+def test_a_search_reports_ok_only_within_the_peak_tolerance():
+    # the reported run of every point is ok only where its own remaining change is within peak_tol; set
+    # at the median of what the runs give under steady_tol alone, it flags the points above it, and a
+    # peak_tol no tighter than steady_tol changes nothing, bit for bit
+    cases = [Case.of({}), Case.of({"stator_diameter": 1.3}), Case.of({"coupler_wire_diameter": 0.7})]
+    designs = case_designs([c for c in cases for _ in range(2)])
+    loads = np.tile([300.0, 700.0], 3)
+    base = peak.peak_over_frequency(designs, np.ones(6), loads, config=STEADY)
+    ok = base["status"] == 0
+    assert ok.sum() >= 4
+    tol = float(np.median(base["steadiness"][ok]))
+    tight = peak.peak_over_frequency(designs, np.ones(6), loads, config=dataclasses.replace(STEADY, peak_tol=tol))
+    now_ok = tight["status"] == 0
+    moving = np.abs(tight["speed_m_per_s"]) >= observables.ADVANCE_FLOOR_M * tight["best_frequency_Hz"]
+    assert np.all(tight["steadiness"][now_ok & moving] <= tol)
+    assert now_ok.sum() < ok.sum()
+    loose = peak.peak_over_frequency(designs, np.ones(6), loads,
+                                     config=dataclasses.replace(STEADY, peak_tol=STEADY.steady_tol))
+    for key in ("speed_m_per_s", "status", "steadiness", "steps"):
+        np.testing.assert_array_equal(loose[key], base[key])
+    with pytest.raises(ValueError, match="peak_tol"):
+        RunConfig(peak_tol=0.0)
 
 
 def test_a_search_from_rest_makes_every_run_from_rest():

@@ -104,7 +104,7 @@ def _unique_rows(designs, push) -> tuple[np.ndarray, np.ndarray]:
 
 
 @partial(jax.jit, static_argnames=("config", "lanes", "max_runs"))
-def _queue(items, n_items, settle_min, settling, steady_tol, *, config, lanes, max_runs):
+def _queue(items, n_items, settle_min, settling, steady_tol, peak_tol, *, config, lanes, max_runs):
     """A queue of items whose parameters are derived (:func:`derive_all`): :func:`jaxworm.engine.loop.run_items`.
 
     The time loop is compiled on its own, with the parameters as inputs: compiled together with
@@ -112,7 +112,7 @@ def _queue(items, n_items, settle_min, settling, steady_tol, *, config, lanes, m
     slower.
     """
     return loop.run_items(items, config, settle_min, settling, steady_tol, lanes=lanes, n_items=n_items,
-                          max_runs=max_runs)
+                          max_runs=max_runs, peak_tol=peak_tol)
 
 
 def compiled_variants() -> int:
@@ -247,7 +247,8 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
         items = jax.device_put(items, sharding) if sharding is not None else jax.tree_util.tree_map(jnp.asarray,
                                                                                                       items)
         n_items = queue if lanes is None else sel.size  # sharded lanes run their padding (repeats) too
-        rec = _queue(items, np.int32(n_items), config.settle_s, rule, config.steady_tol, **static)
+        rec = _queue(items, np.int32(n_items), config.settle_s, rule, config.steady_tol, config.asked_peak_tol,
+                     **static)
         b = sel.size
         best = rec.best
         fields = {"frequency_Hz": rec.frequency_Hz, "speed_m_per_s": best.speed_m_per_s,

@@ -33,8 +33,9 @@ class PeriodRecord(NamedTuple):
 #: and shown as its name. The simulation sets the first six; ``infeasible`` is a design outside the
 #: model or one that cannot be built (:mod:`jaxworm.physics.limits`), never simulated.
 STATUS_MEANINGS = {
-    "ok": "steady: the measured speed would move by less than steady_tol with more settling",
-    "not_steady": "the run's speed was still drifting by more than steady_tol (a start-up transient)",
+    "ok": "steady: the measured speed would move by less than steady_tol with more settling (peak_tol for the run "
+          "a peak search reports, where given)",
+    "not_steady": "the run's speed was still drifting by more than steady_tol (or peak_tol: a start-up transient)",
     "clearance": "a nut lagged beyond the thread clearance, where the missing second flank would act",
     "diverged": "the screw moved faster than DIVERGED_SPEED_M_PER_S: the run blew up",
     "nan": "a position or speed became NaN or infinite",

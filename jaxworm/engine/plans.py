@@ -38,8 +38,11 @@ class RunConfig:
     ``settle_periods`` periods. A start from rest settles for ``settle_s`` seconds (or a time from the
     design's rotor-coupler time constant, :class:`Settling`). Speed is then measured over
     ``n_measure`` whole drive periods; a run whose speed would still move by more than ``steady_tol``
-    (relative) is ``not_steady``. ``dt_s`` caps each run's step (s); ``None`` takes
-    :data:`jaxworm.engine.timestep.SAFETY` times the run's own design's critical step.
+    (relative) is ``not_steady``; a run that may be the best of its point's search, the one whose speed
+    is reported, is asked ``peak_tol`` where that is given and tighter (a run slower than the best by
+    more than its own remaining change only ranks frequencies: :func:`jaxworm.engine.loop.asked_tol`).
+    ``dt_s`` caps each run's step (s); ``None`` takes :data:`jaxworm.engine.timestep.SAFETY` times the
+    run's own design's critical step.
 
     A steady start that follows another run of the same point (the next frequency of a peak search)
     starts where that run ended, at the start of a period, and warms up for ``rewarm_periods``
@@ -59,10 +62,13 @@ class RunConfig:
     rewarm_periods: int = 1
     reaccel_min_periods: int = 6
     resettle_periods: int = 1
+    peak_tol: float | None = None
 
     def __post_init__(self):
         if self.n_measure < 2 or self.n_measure % 2:
             raise ValueError("n_measure must be an even number of periods >= 2")
+        if self.peak_tol is not None and not self.peak_tol > 0.0:
+            raise ValueError(f"peak_tol must be > 0 (or None: steady_tol), got {self.peak_tol}")
         if not self.settle_s >= 0.0:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
         if self.dt_s is not None and not self.dt_s > 0.0:
@@ -76,7 +82,12 @@ class RunConfig:
 
     def static_part(self) -> RunConfig:
         """The fields that shape the compiled kernel (the others are traced)."""
-        return dataclasses.replace(self, settle_s=0.0, steady_tol=0.0, dt_s=None)
+        return dataclasses.replace(self, settle_s=0.0, steady_tol=0.0, dt_s=None, peak_tol=None)
+
+    @property
+    def asked_peak_tol(self) -> float:
+        """The steadiness asked of a run that may be its point's best (``peak_tol``, default ``steady_tol``)."""
+        return self.steady_tol if self.peak_tol is None else min(float(self.peak_tol), self.steady_tol)
 
     @property
     def dt_cap_s(self) -> float:
