@@ -173,12 +173,20 @@ def test_spec_parses():
     ({"frequencies": {"refine_points": -1}}, "frequencies.refine_points"),
     ({"run": {"n_measure": 3}}, "run.n_measure"),
     ({"run": {"settle": 0.1}}, "run.settle"),
+    ({"run": {"peak_tol": 0}}, "run.peak_tol"),
+    ({"run": {"steady_tol": 0.0}}, "run.steady_tol"),
 ])
 def test_bad_spec_names_the_key(change, key):
     data = dict(GOOD, **change)
     with pytest.raises(SpecError) as err:
         parse_spec(data, "bad.toml")
     assert f"bad.toml: {key}" in str(err.value)
+
+
+def test_a_specs_peak_tolerance_reaches_its_runs():
+    spec = parse_spec(dict(GOOD, run={"peak_tol": 0.002, "steady_tol": 0.02}), "tol.toml")
+    cfg = spec.run_config(RunConfig())
+    assert (cfg.peak_tol, cfg.steady_tol, cfg.asked_peak_tol) == (0.002, 0.02, 0.002)
 
 
 def test_bad_toml_and_materials(tmp_path):

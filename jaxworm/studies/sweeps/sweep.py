@@ -74,8 +74,10 @@ DEFAULT_GRID_HZ = peak.DEFAULT_GRID_HZ
 DEFAULT_REFINE_POINTS = peak.DEFAULT_REFINE_POINTS
 #: Run settings of sweeps: a steady start (:mod:`jaxworm.engine.plans`; from rest: at least 0.4 s of
 #: settling, more for designs with a slow rotor-coupler lag, see :class:`Settling`) and speed over 4
-#: whole periods.
-SWEEP_CONFIG = RunConfig(settle_s=0.4, n_measure=4)
+#: whole periods. A run is ``ok`` when its speed would move by less than 1 % with more settling, and the
+#: run a point reports (any run that may be its search's best) when by less than 0.3 %, the accuracy
+#: the peak search is held to: gaps between the best designs are as small as 1 %.
+SWEEP_CONFIG = RunConfig(settle_s=0.4, n_measure=4, peak_tol=0.003)
 #: Lanes per kernel call (:data:`jaxworm.engine.batch.DEFAULT_BATCH`).
 DEFAULT_BATCH = engine.DEFAULT_BATCH
 

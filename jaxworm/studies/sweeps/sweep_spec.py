@@ -88,7 +88,7 @@ _DESIGN_KEYS = {"kind", "n", "seed"}
 #: How a multi-factor spec picks its designs (see the module docstring).
 DESIGN_KINDS = ("full", "subset", "sobol", "lhs")
 _FREQ_KEYS = {"grid_Hz", "start", "stop", "step", "refine_points"}
-_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "settle_taus", "max_settle_s", "start"}
+_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "peak_tol", "settle_taus", "max_settle_s", "start"}
 _RANGE_KEYS = {"start", "stop", "step", "num"}
 
 
@@ -113,7 +113,7 @@ class SpecSettings:
 
     def run_config(self, default: RunConfig) -> RunConfig:
         """``default`` with this spec's ``[run]`` settings."""
-        run = {k: v for k, v in self.run if k in ("settle_s", "n_measure", "steady_tol", "start")}
+        run = {k: v for k, v in self.run if k in ("settle_s", "n_measure", "steady_tol", "peak_tol", "start")}
         return dataclasses.replace(default, **run) if run else default
 
     def settling(self):
@@ -427,6 +427,8 @@ def _operating(src, data, varied: set[str]) -> dict:
                 run[k] = v
             else:
                 run[k] = _number(src, f"run.{k}", v, nonneg=True)
+                if k in ("steady_tol", "peak_tol") and not run[k] > 0:
+                    raise _err(src, f"run.{k}", f"must be > 0, got {v!r}")
     out = {"loads_N": loads, "direction": direction, "fixed": tuple(sorted(fixed.items())), "material": material,
            "grid_Hz": grid, "refine_points": refine, "run": tuple(sorted(run.items()))}
     if "envelope" in data:
