@@ -1,10 +1,14 @@
 """The steady start against long runs from rest: accuracy, honesty of the status, and cost.
 
-    python scripts/check_steady_start.py [--points study|grid] [--study DIR] [--out results/engine]
+    python scripts/check_steady_start.py [--points study|table|grid] [--study DIR] [--out results/engine]
+    python scripts/check_steady_start.py --points table --table results/grid9/grid9.parquet --sample 256
 
 The points are either every row of a nine-figure study (``--points study``, the default: each
 design, direction and load at the best frequency the study found, read from ``--study``, default
-``results/study``), or a fixed grid (``--points grid``: the prototype; coupler wire 0.6x and 1.6x,
+``results/study``), a random sample of the rows with a speed of a sweep's table (``--points table``:
+``--sample`` rows of ``--table``, drawn with ``--seed``, or with ``--top K`` its K best ``ok`` rows at
+each load; written as ``steady_vs_rest_<table>.*``, ``steady_vs_rest_<table>_topK.*``), or a
+fixed grid (``--points grid``: the prototype; coupler wire 0.6x and 1.6x,
 whose rotor-coupler time constants are 0.65 s and 0.013 s; a 1.4x stator; a 1.6x stack; a 0.8x nut; a
 0.5x housing wall; at 100..700 N and the six frequencies of the sweeps' coarse grid: 168 runs).
 
@@ -12,13 +16,13 @@ The reference is a start from rest settled for 60 rotor-coupler time constants (
 measured over the same window as every candidate (the sweeps' ``n_measure``), so that the
 comparison is of the starts alone. 20 time constants, the length first asked for, is itself a
 candidate: some points drift at an even rate for hundreds of periods (the prototype at 300 N /
-103 Hz for ~250) and are not settled by then. With ``--points study`` the first row is what the study
-itself reports at those points (its peak searches' own runs, most of them warm starts): the accuracy
-of its tables, not of a start. Each candidate is scored by how many points it reports
+103 Hz for ~250) and are not settled by then. With ``--points study`` or ``table`` the first row is what the
+study or the table itself reports at those points (its peak searches' own runs, most of them warm
+starts): the accuracy of its tables, not of a start. Each candidate is scored by how many points it reports
 ``ok`` among those the reference settles, the largest and 95th-percentile error of its ``ok``
 points, how many ``ok`` points are off by more than 0.3 %, how many it flags although they are
 within 0.3 %, and its mean steps per run. Writes ``steady_vs_rest.csv`` (every run) and
-``steady_vs_rest.md``.
+``steady_vs_rest.md`` (``steady_vs_rest_<table>.*`` for ``--points table``).
 """
 
 from __future__ import annotations
@@ -79,10 +83,52 @@ def study_points(study: Path):
     return cases, np.array(push), np.array(loads), np.array(freqs), envelopes, np.array(speeds), np.array(status)
 
 
+def sample_rows(frame, sample: int, seed: int, top: int = 0):
+    """``sample`` of a table's rows with a speed (all of them if there are fewer), drawn with ``seed``, in
+    the table's order; with ``top`` > 0 instead the ``top`` rows of largest power density at each load
+    among those ``ok`` (and buildable where the table says), the designs a report ranks first."""
+    rows = frame[np.isfinite(frame["best_frequency_Hz"].to_numpy(float))]
+    if top > 0:
+        ok = rows[(rows["status"] == "ok") & (rows["buildable"] if "buildable" in rows.columns else True)]
+        best = ok.sort_values("power_density_W_per_kg", ascending=False, kind="stable").groupby("load_N").head(top)
+        return rows.loc[np.sort(best.index)]
+    if sample < len(rows):
+        rows = rows.iloc[np.sort(np.random.default_rng(seed).choice(len(rows), sample, replace=False))]
+    return rows
+
+
+def table_points(table: Path, sample: int, seed: int, top: int = 0):
+    """Rows with a speed of a sweep's table (a column per factor, as ``jaxworm sweep`` writes it),
+    ``sample`` of them drawn at random or the ``top`` best at each load (:func:`sample_rows`): as
+    :func:`study_points` gives them."""
+    from jaxworm.io.tables import read_table
+    from jaxworm.physics.factors import CONTINUOUS_FACTORS
+    from jaxworm.studies.sweeps.sweep import Case
+
+    frame, meta = read_table(table)
+    settings = meta.get("settings", {})
+    if "envelope" not in settings or "direction" not in settings:
+        raise SystemExit(f"{table}: no sweep provenance (its envelope and direction): not a table of `jaxworm sweep`")
+    rows = sample_rows(frame, sample, seed, top)
+    factors = [f for f in CONTINUOUS_FACTORS if f in rows.columns]
+    cases = [Case.of({f: getattr(r, f) for f in factors},
+                     getattr(r, "tube_material", None) if "tube_material" in rows.columns else None)
+             for r in rows.itertuples()]
+    push = np.full(len(rows), 1.0 if settings["direction"] == "push" else 0.0)
+    return (cases, push, rows["load_N"].to_numpy(float), rows["best_frequency_Hz"].to_numpy(float),
+            [settings["envelope"]] * len(rows), 1e-3 * rows["speed_mm_s"].to_numpy(float),
+            rows["status"].astype(str).to_numpy())
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--points", choices=("study", "grid"), default="study")
+    ap.add_argument("--points", choices=("study", "table", "grid"), default="study")
     ap.add_argument("--study", type=Path, default=Path("results/study"))
+    ap.add_argument("--table", type=Path, default=Path("results/grid9/grid9.parquet"))
+    ap.add_argument("--sample", type=int, default=256, help="rows drawn from --table (default 256)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--top", type=int, default=0, metavar="K",
+                    help="instead of a sample, the K best ok rows of --table at each load (by power density)")
     ap.add_argument("--out", type=Path, default=Path("results/engine"))
     args = ap.parse_args()
 
@@ -99,6 +145,14 @@ def main() -> int:
     if args.points == "study":
         cases, push, loads, freqs, envelopes, reported, reported_status = study_points(args.study)
         what = f"the {len(cases)} points of the study in `{args.study}` at their best frequencies"
+    elif args.points == "table":
+        if args.sample < 1:
+            raise SystemExit("--sample must be >= 1")
+        cases, push, loads, freqs, envelopes, reported, reported_status = table_points(args.table, args.sample,
+                                                                                        args.seed, args.top)
+        chosen = (f"the {args.top} best `ok` at each load" if args.top > 0
+                  else f"drawn at random (seed {args.seed})")
+        what = f"{len(cases)} rows with a speed of `{args.table}`, {chosen}, at their best frequencies"
     else:
         cases, push, loads, freqs = grid_points(engine, Case)
         envelopes = DEFAULT_ENVELOPE
@@ -121,11 +175,11 @@ def main() -> int:
     ]
     rows, table = [], []
     results = []
-    if args.points == "study":
+    if args.points in ("study", "table"):
         # what the study reports: the peak search's own run at the best frequency, most of them warm starts
         # from the search's previous run (no run here; steps per run are not in the tables)
         code = np.array([STATUS.get(s, -1) for s in reported_status])
-        results.append(("the study's reported speeds (its search's runs)",
+        results.append((f"the {args.points}'s reported speeds (its search's runs)",
                         {"speed_m_per_s": reported, "status": code, "n_steps": np.full(code.size, np.nan)}, np.nan))
     results += [(name, *run(cfg, settling)) for name, cfg, settling in candidates]
     for name, r, secs in results:
@@ -140,7 +194,8 @@ def main() -> int:
             "wall_s": secs,
         })
         for i, case in enumerate(cases):
-            design = ",".join(f"{k}={v}" for k, v in case.factors) or (case.material or "prototype")
+            design = ",".join([f"{k}={v}" for k, v in case.factors] + ([case.material] if case.material else [])) or (
+                "prototype")
             rows.append({"start": name, "design": design, "direction": "push" if push[i] else "pull",
                          "load_N": loads[i], "frequency_Hz": freqs[i], "speed_mm_s": 1e3 * r["speed_m_per_s"][i],
                          "reference_mm_s": 1e3 * ref["speed_m_per_s"][i], "rel_err": err[i],
@@ -150,9 +205,14 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     frame = pd.DataFrame(rows)
     frame["steps"] = frame["steps"].astype("Int64")  # none for the study's own rows
-    frame.to_csv(args.out / "steady_vs_rest.csv", index=False)
+    stem = "steady_vs_rest" if args.points != "table" else (
+        f"steady_vs_rest_{args.table.stem}" + (f"_top{args.top}" if args.top > 0 else ""))
+    frame.to_csv(args.out / f"{stem}.csv", index=False)
     t = pd.DataFrame(table)
-    command = "python scripts/check_steady_start.py" + (" --points grid" if args.points == "grid" else "")
+    command = "python scripts/check_steady_start.py" + {
+        "grid": " --points grid", "study": "",
+        "table": f" --points table --table {args.table} "
+                 + (f"--top {args.top}" if args.top > 0 else f"--sample {args.sample} --seed {args.seed}")}[args.points]
     lines = ["# Steady start against long runs from rest", "",
              f"`{command}` ({what}; reference: from rest, {REFERENCE_TAUS:.0f} rotor-coupler time constants, at "
              f"most {REFERENCE_MAX_S:.0f} s, {ref['n_steps'].mean():.3g} steps per run, {ref_s:.0f} s; "
@@ -168,7 +228,7 @@ def main() -> int:
         lines.append(f"| {row.start} | {num(row.steps_per_run, '.3g')} | {row.ok} / {row.of} | "
                      f"{row.max_abs_err_ok_pct:.2f} | {row.p95_abs_err_ok_pct:.2f} | {row.ok_but_off} | "
                      f"{row.flagged_but_within} | {num(row.wall_s, '.0f')} |")
-    (args.out / "steady_vs_rest.md").write_text("\n".join(lines) + "\n")
+    (args.out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 
