@@ -17,9 +17,9 @@ near stall move a few um/s), and the best
 frequencies.
 
 The scan's runs are steady starts from cold, each ``ok`` when its speed would still move by less than
-the sweeps' ``steady_tol`` (1 %), more than the 0.3 % asked of the search: a scan run can be faster than
-the steady speed at its frequency, and a search whose runs are closer to steady (each starts from the
-last) then looks short. So the scan is a screen: where it beats the search by more than ``--confirm``
+the sweeps' ``peak_tol`` (0.3 %, asked of every single run): a scan run can still be that much faster
+than the steady speed at its frequency, and a search whose runs are closer to steady (each starts from
+the last) then looks short. So the scan is a screen: where it beats the search by more than ``--confirm``
 (0.1 %), the search's frequency and the scan's ``CONFIRM_RUNS`` fastest are run again from rest for 60
 rotor-coupler time constants (the reference of ``scripts/check_steady_start.py``), and the shortfall
 reported is the reference's (its best of those frequencies against its run at the search's frequency).

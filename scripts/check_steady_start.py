@@ -85,13 +85,13 @@ def study_points(study: Path):
 
 def sample_rows(frame, sample: int, seed: int, top: int = 0):
     """``sample`` of a table's rows with a speed (all of them if there are fewer), drawn with ``seed``, in
-    the table's order; with ``top`` > 0 instead the ``top`` rows of largest power density at each load
-    among those ``ok`` (and buildable where the table says), the designs a report ranks first."""
+    the table's order; with ``top`` > 0 instead the ``top`` best designs at each load that the grid
+    report ranks (:func:`jaxworm.studies.analyses.grid_report.best_designs`)."""
     rows = frame[np.isfinite(frame["best_frequency_Hz"].to_numpy(float))]
     if top > 0:
-        ok = rows[(rows["status"] == "ok") & (rows["buildable"] if "buildable" in rows.columns else True)]
-        best = ok.sort_values("power_density_W_per_kg", ascending=False, kind="stable").groupby("load_N").head(top)
-        return rows.loc[np.sort(best.index)]
+        from jaxworm.studies.analyses.grid_report import best_designs
+
+        return best_designs(rows, top)
     if sample < len(rows):
         rows = rows.iloc[np.sort(np.random.default_rng(seed).choice(len(rows), sample, replace=False))]
     return rows
@@ -111,8 +111,7 @@ def table_points(table: Path, sample: int, seed: int, top: int = 0):
         raise SystemExit(f"{table}: no sweep provenance (its envelope and direction): not a table of `jaxworm sweep`")
     rows = sample_rows(frame, sample, seed, top)
     factors = [f for f in CONTINUOUS_FACTORS if f in rows.columns]
-    cases = [Case.of({f: getattr(r, f) for f in factors},
-                     getattr(r, "tube_material", None) if "tube_material" in rows.columns else None)
+    cases = [Case.of({f: getattr(r, f) for f in factors}, getattr(r, "tube_material", None))
              for r in rows.itertuples()]
     push = np.full(len(rows), 1.0 if settings["direction"] == "push" else 0.0)
     return (cases, push, rows["load_N"].to_numpy(float), rows["best_frequency_Hz"].to_numpy(float),

@@ -49,7 +49,7 @@ def test_the_top_rows_are_the_best_ok_buildable_ones_at_each_load():
     top = css.sample_rows(frame, 0, seed=0, top=3)
     assert sorted(top.groupby("load_N").size().tolist()) == [3] * frame["load_N"].nunique()
     assert (top["status"] == "ok").all() and top["buildable"].all()
-    rest = frame.drop(top.index)
-    rest = rest[(rest["status"] == "ok") & rest["buildable"]]
+    ok = frame[(frame["status"] == "ok") & frame["buildable"]]
     for load, rows in top.groupby("load_N"):
-        assert rows["power_density_W_per_kg"].min() >= rest.loc[rest["load_N"] == load, "power_density_W_per_kg"].max()
+        best = np.sort(ok.loc[ok["load_N"] == load, "power_density_W_per_kg"].to_numpy())[::-1][:3]
+        np.testing.assert_array_equal(np.sort(rows["power_density_W_per_kg"].to_numpy())[::-1], best)

@@ -86,8 +86,9 @@ class RunConfig:
 
     @property
     def asked_peak_tol(self) -> float:
-        """The steadiness asked of a run that may be its point's best (``peak_tol``, default ``steady_tol``)."""
-        return self.steady_tol if self.peak_tol is None else min(float(self.peak_tol), self.steady_tol)
+        """``peak_tol`` as a number (default ``steady_tol``); a run that may be its point's best is asked the
+        tighter of it and ``steady_tol`` (:func:`jaxworm.engine.loop.asked_tol`)."""
+        return self.steady_tol if self.peak_tol is None else float(self.peak_tol)
 
     @property
     def dt_cap_s(self) -> float:
