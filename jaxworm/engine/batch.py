@@ -111,8 +111,8 @@ def _queue(items, n_items, settle_min, settling, steady_tol, peak_tol, *, config
     their derivation, XLA recomputes parts of it inside the loop body, which made every step ~1.6x
     slower.
     """
-    return loop.run_items(items, config, settle_min, settling, steady_tol, lanes=lanes, n_items=n_items,
-                          max_runs=max_runs, peak_tol=peak_tol)
+    return loop.run_items(items, config, settle_min, settling, steady_tol, peak_tol, lanes=lanes, n_items=n_items,
+                          max_runs=max_runs)
 
 
 def compiled_variants() -> int:

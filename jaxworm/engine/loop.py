@@ -280,25 +280,23 @@ def asked_tol(speed, remaining, best_speed, steady_tol, peak_tol, stall_speed=0.
 
 
 def run_outcome(m, crit, plan: steady.Plan, settled, rec: PeriodRecord, converged, capped, steps, accelerated,
-                frequency_Hz, steady_tol, n_measure: int, best_speed=None, peak_tol=None) -> Outcome:
+                frequency_Hz, steady_tol, peak_tol, best_speed, n_measure: int) -> Outcome:
     """A finished run's :class:`Outcome` (traced).
 
     The steadiness ratio of the window's two halves is scaled by the relaxation still to come on the
     design's rotor-coupler time constant, (1 + rho) / (2 (1 - rho)) for the per-half-window contraction
     rho, so that a run still drifting towards its steady speed is ``not_steady`` even when its drift over
     one window is small; a steady start that did not converge, and a start from rest that did not
-    settle, are ``not_steady`` too. The relaxation still to come is judged against ``steady_tol``, or
-    with ``peak_tol`` given, against :func:`asked_tol` for ``best_speed``, the best of the point's
-    runs before this one (NaN: none).
+    settle, are ``not_steady`` too. The relaxation still to come is judged against :func:`asked_tol` of
+    ``steady_tol`` and ``peak_tol`` for ``best_speed``, the best of the point's runs before this one
+    (NaN: none).
     """
     speed, steadiness = observables.steady_speed(rec, frequency_Hz)
     rho = jnp.exp(-1.0 / (frequency_Hz * plans.coupler_time_constant(m))) ** (n_measure // 2)
     remaining = steadiness * (1.0 + rho) / (2.0 * (1.0 - rho))
     dt = 1.0 / (frequency_Hz * plan.steps_per_period)
-    if peak_tol is not None:
-        steady_tol = asked_tol(speed, remaining, best_speed, steady_tol, peak_tol,
-                               observables.ADVANCE_FLOOR_M * frequency_Hz)
-    code = observables.status_code(rec, remaining, usable_step(dt, crit, frequency_Hz), steady_tol)
+    tol = asked_tol(speed, remaining, best_speed, steady_tol, peak_tol, observables.ADVANCE_FLOOR_M * frequency_Hz)
+    code = observables.status_code(rec, remaining, usable_step(dt, crit, frequency_Hz), tol)
     unsettled = ~settled | capped | ~converged
     code = jnp.where(unsettled & (code == observables.STATUS["ok"]), observables.STATUS["not_steady"], code)
     return Outcome(speed, remaining, code, steps, accelerated, dt)
@@ -355,8 +353,8 @@ def _gather(tree, idx):
     return jax.tree_util.tree_map(lambda x: x[idx], tree)
 
 
-def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: int | None = None, n_items=None,
-              max_runs: int = 1, peak_tol=None) -> ItemRecord:
+def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *, lanes: int | None = None,
+              n_items=None, max_runs: int = 1) -> ItemRecord:
     """Work through a queue of items, each a point and its search, in ``lanes`` lanes.
 
     A lane takes an item, makes its runs one after another as its search asks for them
@@ -375,7 +373,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
     to run keeps stepping unrecorded. ``config`` is the static part of a
     :class:`jaxworm.engine.plans.RunConfig`; ``settle_min`` and ``settling`` the start-from-rest rule
     (:func:`jaxworm.engine.plans.plan_run`), ``steady_tol`` the steadiness asked of a run and ``peak_tol``
-    that asked of a run that may be its item's best (traced; None: ``steady_tol``, :func:`asked_tol`).
+    that asked of a run that may be its item's best (traced; :func:`asked_tol`).
     """
     keep = config.n_measure + 1
     size = items.load_N.shape[0]
@@ -457,7 +455,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, *, lanes: i
         rec = record_result(c.record, jnp.minimum(p.k, c.steps // c.plan.steps_per_period))
         f = jnp.exp(c.x)
         out = run_outcome(m, it.critical_s, c.plan, c.settled, rec, p.converged, p.capped, c.steps, p.accelerated,
-                          f, steady_tol, config.n_measure, c.best.speed_m_per_s, peak_tol)
+                          f, steady_tol, peak_tol, c.best.speed_m_per_s, config.n_measure)
         usable = ((out.status == observables.STATUS["ok"]) | (out.status == observables.STATUS["not_steady"])) & (
             jnp.isfinite(out.speed_m_per_s))
         settled = out.status == observables.STATUS["ok"]
