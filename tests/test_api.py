@@ -41,12 +41,14 @@ def _assert_statuses(names):
 
 # --- the one status table -------------------------------------------------------------------------
 
-def test_one_status_table_with_infeasible_last_and_a_meaning_for_each():
+def test_one_status_table_with_the_runs_codes_first_and_a_meaning_for_each():
     names = jaxworm.STATUS_NAMES
     assert names is observables.STATUS_NAMES and sw.STATUS_NAMES is names and sw.STATUS is observables.STATUS
-    assert names[-1] == "infeasible" and len(set(names)) == len(names)
-    # the simulation's codes keep their values: status_code never returns infeasible's
-    assert names[:6] == ("ok", "not_steady", "clearance", "diverged", "nan", "step_too_large")
+    assert len(set(names)) == len(names)
+    # the codes keep their values (new ones go last): a run's own statuses, then a design never
+    # simulated, then a peak its cold check does not reproduce; only ok and not_steady are usable speeds
+    assert names == ("ok", "not_steady", "clearance", "diverged", "nan", "step_too_large", "infeasible",
+                     "start_dependent")
     assert tuple(jaxworm.STATUS_MEANINGS) == names
     assert all(isinstance(m, str) and len(m) > 10 for m in jaxworm.STATUS_MEANINGS.values())
     assert [observables.STATUS[n] for n in names] == list(range(len(names)))

@@ -382,6 +382,62 @@ def test_a_search_reports_ok_only_within_the_peak_tolerance():
         RunConfig(peak_tol=0.0)
 
 
+def _outcome(speed, status):
+    return loop.Outcome(jnp.asarray(speed), jnp.asarray(0.001), jnp.int32(observables.STATUS[status]), jnp.int32(7),
+                        jnp.int32(0), jnp.asarray(1e-6))
+
+
+@pytest.mark.parametrize("best, cold, expected", [
+    ((1.0, "ok"), (1.002, "ok"), (1.0, "ok")),  # they agree within 0.3 %: the best run stands
+    ((1.0, "ok"), (0.998, "not_steady"), (1.0, "ok")),
+    ((1.0, "not_steady"), (1.002, "ok"), (1.002, "ok")),  # they agree and only the cold run is settled
+    ((1.0, "ok"), (0.9, "ok"), (0.9, "start_dependent")),  # they do not: the cold run, flagged
+    ((1.0, "ok"), (1.1, "ok"), (1.1, "start_dependent")),
+    ((1.0, "ok"), (0.9, "not_steady"), (0.9, "not_steady")),  # the cold run's own flag
+    ((1.0, "ok"), (np.nan, "clearance"), (np.nan, "clearance")),
+    ((0.05, "ok"), (0.01, "not_steady"), (0.05, "ok")),  # both stalled (below 0.1): nothing either way
+    ((0.05, "ok"), (0.2, "ok"), (0.2, "start_dependent")),  # only one stalled
+])
+def test_the_cold_check_of_a_peak_stands_where_it_disagrees(best, cold, expected):
+    got = loop.check_outcome(_outcome(*best), _outcome(*cold), jnp.asarray(1e6), 0.01, 0.003)  # floor 0.1 m/s
+    np.testing.assert_equal(float(got.speed_m_per_s), expected[0])
+    assert observables.STATUS_NAMES[int(got.status)] == expected[1]
+
+
+@pytest.mark.slow
+def test_a_peak_on_a_state_a_start_from_rest_does_not_reach_is_flagged():
+    # a 1.2 x stator at 300 N has two periodic states below ~96 Hz: from rest at 89.8 Hz it runs at
+    # ~1.69 mm/s, carried on from a run at a higher frequency at ~1.92 mm/s. The climb over (89.8, 120,
+    # 160) Hz runs 120, 160 and then 89.8 Hz, each run from where the last ended, and finds the upper
+    # state; the cold check reports the run a cold start gives at 89.8 Hz instead, flagged. Beside it in
+    # one batch, the prototype (whose check agrees) is what it is alone.
+    from jaxworm.studies.sweeps.sweep import SWEEP_CONFIG, one_factor_cases
+
+    cases = one_factor_cases("stator_diameter", [1.2, 1.0])
+    designs = case_designs(cases, envelope="fixed")
+    grid, loads = (89.8, 120.0, 160.0), np.array([300.0, 500.0])
+    unchecked = peak.peak_over_frequency(designs, np.ones(2), loads, grid, dataclasses.replace(SWEEP_CONFIG,
+                                         confirm=False), refine_points=0)
+    checked = peak.peak_over_frequency(designs, np.ones(2), loads, grid, SWEEP_CONFIG, refine_points=0)
+    f = checked["best_frequency_Hz"][0]
+    cold = engine.run_points(engine.take(designs, [0]), [1.0], [300.0], [f], SWEEP_CONFIG)
+    assert f == pytest.approx(89.8, rel=1e-12) and unchecked["best_frequency_Hz"][0] == f
+    assert unchecked["status"][0] == observables.STATUS["ok"]
+    assert unchecked["speed_m_per_s"][0] > 1.1 * cold["speed_m_per_s"][0]
+    assert cold["status"][0] == observables.STATUS["ok"]
+    assert checked["status"][0] == observables.STATUS["start_dependent"]
+    assert checked["speed_m_per_s"][0] == cold["speed_m_per_s"][0]
+    assert checked["steps"][0] == unchecked["steps"][0] + cold["n_steps"][0]
+    assert checked["runs"][0] == unchecked["runs"][0] + 1
+    # the prototype's check agrees: its row stands, one run (the check) more
+    for key in ("best_frequency_Hz", "speed_m_per_s", "status"):
+        assert checked[key][1] == unchecked[key][1], key
+    assert checked["runs"][1] == unchecked["runs"][1] + 1
+    alone = peak.peak_over_frequency(engine.take(designs, [1]), [1.0], loads[1:], grid, SWEEP_CONFIG, refine_points=0)
+    for key in ("best_frequency_Hz", "speed_m_per_s", "status", "steps", "runs"):
+        assert alone[key][0] == checked[key][1], key
+
+
 def test_a_search_from_rest_makes_every_run_from_rest():
     # with start="rest" no run continues from another: each of the point's runs equals the same frequency
     # run on its own

@@ -1,6 +1,7 @@
 """Multi-factor grids: specs and their errors, product and sampled designs, the budget, a tiny grid run
 with its Parquet/CSV provenance, the grid report on a table whose effects are known, and specs by name."""
 
+import dataclasses
 import itertools
 import json
 import subprocess
@@ -142,9 +143,12 @@ def test_budget_counts_and_scales():
     two = run_budget(spec.cases(), [300.0, 500.0], "push", (100.0, 200.0), 2, cfg, None)
     assert one["designs"] == 4 and one["points"] == 4 and two["points"] == 8
     assert one["feasible_share"] == 0.5  # a lead of 3.0 loses self-locking: never simulated
-    assert one["runs"] == 2 * (2 + 2)
+    assert one["runs"] == 2 * (2 + 2 + 1)  # two frequencies, two refining runs and the cold check
+    unchecked = run_budget(spec.cases(), [500.0], "push", (100.0, 200.0), 2, dataclasses.replace(cfg, confirm=False),
+                           None)
+    assert unchecked["runs"] == 2 * (2 + 2) and unchecked["estimated_steps"] < one["estimated_steps"]
     assert two["estimated_steps"] == pytest.approx(2 * one["estimated_steps"]) and one["estimated_steps"] > 0
-    longer = run_budget(spec.cases(), [500.0], "push", (100.0, 200.0), 2, cfg.__class__(settle_s=0.8), None)
+    longer = run_budget(spec.cases(), [500.0], "push", (100.0, 200.0), 2, dataclasses.replace(cfg, n_measure=8), None)
     assert longer["estimated_steps"] > one["estimated_steps"]
 
 

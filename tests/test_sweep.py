@@ -1,5 +1,6 @@
 """The sweep engine: output shape and status, resume after an interruption, specs, no recompilation."""
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -175,6 +176,8 @@ def test_spec_parses():
     ({"run": {"settle": 0.1}}, "run.settle"),
     ({"run": {"peak_tol": 0}}, "run.peak_tol"),
     ({"run": {"steady_tol": 0.0}}, "run.steady_tol"),
+    ({"run": {"confirm": 1}}, "run.confirm"),
+    ({"run": {"confirm": "yes"}}, "run.confirm"),
 ])
 def test_bad_spec_names_the_key(change, key):
     data = dict(GOOD, **change)
@@ -187,6 +190,10 @@ def test_a_specs_peak_tolerance_reaches_its_runs():
     spec = parse_spec(dict(GOOD, run={"peak_tol": 0.002, "steady_tol": 0.02}), "tol.toml")
     cfg = spec.run_config(RunConfig())
     assert (cfg.peak_tol, cfg.steady_tol, cfg.asked_peak_tol) == (0.002, 0.02, 0.002)
+    # the sweeps check each peak with a cold run; a spec may turn that off
+    assert sw.SWEEP_CONFIG.confirm
+    off = parse_spec(dict(GOOD, run={"confirm": False}), "off.toml").run_config(sw.SWEEP_CONFIG)
+    assert off == dataclasses.replace(sw.SWEEP_CONFIG, confirm=False)
 
 
 def test_bad_toml_and_materials(tmp_path):

@@ -553,8 +553,9 @@ def _pareto(args) -> int:
     plan = pareto.ParetoPlan(load_N=args.load, samples=args.samples, materials=mats, stall_loads_N=args.stall_loads,
                              direction=args.direction, seed=args.seed, config=config, envelope=args.envelope)
     # what the counts alone cost, before the designs are drawn; then the plan's estimate
+    runs = len(DEFAULT_GRID_HZ) + DEFAULT_REFINE_POINTS + config.check_runs
     check_budget(args, budget.size_budget("pareto", designs=args.samples * len(mats), loads=len(plan.loads_N),
-                                          runs_per_point=len(DEFAULT_GRID_HZ) + DEFAULT_REFINE_POINTS,
+                                          runs_per_point=runs,
                                           periods=config.n_measure + 1))
     cost = check_budget(args, budget.plan_budget(plan.sweep_plan(), "pareto"))
     plot = args.plot or figure_path(args, args.out)

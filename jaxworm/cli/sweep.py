@@ -273,7 +273,7 @@ def _check_size(args, what: str, *, designs, loads, grid_Hz, refine_points, conf
     from jaxworm.studies.sweeps import budget
 
     check_budget(args, budget.size_budget(what, designs=designs, loads=loads,
-                                          runs_per_point=len(grid_Hz) + refine_points,
+                                          runs_per_point=len(grid_Hz) + refine_points + config.check_runs,
                                           periods=config.n_measure + 1))
 
 

@@ -196,7 +196,8 @@ def run_items(designs: Design, push, load_N, grid_Hz, cells, config: RunConfig |
     if n and (np.any(cells < 1) or np.any(cells > grid.shape[1]) or np.any(~np.isfinite(grid)) or np.any(grid <= 0)):
         raise ValueError("every point needs a search grid of at least one finite frequency > 0 Hz")
     g = grid.shape[1]
-    max_runs = g + int(max_refine)
+    # a search's runs, and with ``config.confirm`` the cold check of its best run
+    max_runs = g + int(max_refine) + config.check_runs
     # one compiled kernel for single runs and the default peak search alike: the grid is padded with
     # its last column (cells past ``cells`` are never run) and the log to at least MIN_LOG runs (a
     # search makes at most ``cells + max_refine`` runs); the log is cut back to ``max_runs`` below

@@ -302,6 +302,30 @@ def run_outcome(m, crit, plan: steady.Plan, settled, rec: PeriodRecord, converge
     return Outcome(speed, remaining, code, steps, accelerated, dt)
 
 
+def check_outcome(best: Outcome, cold: Outcome, frequency_Hz, steady_tol, peak_tol) -> Outcome:
+    """A point's outcome after ``cold``, the run from a cold start at the frequency of its search's best
+    run ``best`` (traced; ``RunConfig.confirm``).
+
+    The two agree where their speeds differ by at most the peak's tolerance (the tighter of
+    ``steady_tol`` and ``peak_tol``) of the best run's speed, or where both have stalled (slower than
+    the steadiness test's floor, :data:`jaxworm.engine.observables.ADVANCE_FLOOR_M` a period, within
+    which a speed is nothing). Where they agree, the best run stands, or the cold run where only it is
+    settled (``ok``). Where they do not, the point is the cold run, ``start_dependent`` where that run is
+    settled (else its own status): the speed the search found is not the one a start from rest reaches
+    at that frequency within the tolerance (two periodic states, the upper one reached only by coming
+    from another frequency, or one of the runs not converged that far).
+    """
+    ok = observables.STATUS["ok"]
+    stall = observables.ADVANCE_FLOOR_M * frequency_Hz
+    tol = jnp.minimum(steady_tol, peak_tol)
+    v, w = best.speed_m_per_s, cold.speed_m_per_s
+    agree = (jnp.abs(w - v) <= tol * jnp.abs(v)) | ((jnp.abs(v) < stall) & (jnp.abs(w) < stall))
+    flag = ~agree & (cold.status == ok)
+    cold = cold._replace(status=jnp.where(flag, observables.STATUS["start_dependent"], cold.status))
+    take_cold = ~agree | ((best.status != ok) & (cold.status == ok))
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(take_cold, a, b), cold, best)
+
+
 class _Lane(NamedTuple):
     """One lane of :func:`run_items`: the item it holds, the run it is making, what both have recorded."""
 
@@ -315,10 +339,13 @@ class _Lane(NamedTuple):
     plan: steady.Plan
     settled: jax.Array  # a start from rest that settles (True for a steady start)
     x: jax.Array  # ln f of the run
-    first: jax.Array  # the run is the item's first (the load ramps in over its first period)
+    first: jax.Array  # the run starts cold (the load ramps in over its first period)
+    confirming: jax.Array  # the run is the cold check of the item's best run
+    check_next: jax.Array  # the item's next run is that check
     search: search.State
     best: Outcome
     best_x: jax.Array
+    best_cold: jax.Array  # the best run started cold
     last: Outcome  # the item's last run's outcome
     worst: jax.Array  # the worst status seen
     item_steps: jax.Array
@@ -397,9 +424,10 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         w = jnp.where(two & (x2 != x1), w1 + (w2 - w1) * (x - x1) / span, w1)
         return jnp.clip(w, 0.0, jnp.stack(mdl.stall_winds(m)))
 
-    def begin_run(c: _Lane, m, it: Item, x, cold):
+    def begin_run(c: _Lane, m, it: Item, x, cold, confirming):
         """Lane ``c`` set up for a run at ln f = ``x``: from rest where ``cold``, else from where it is,
-        its rotors turned to the wind-ups predicted for ``x``."""
+        its rotors turned to the wind-ups predicted for ``x``; ``confirming``: the run is the cold check of
+        the item's best run."""
         f = jnp.exp(x)
         bound = step_bound(it.dt_cap_s, it.critical_s)
         plan, settled = plans.plan_run(m, f, bound, config.start, config, settle_min, settling, warm=~cold)
@@ -414,7 +442,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         return c._replace(s=s, i=jnp.int32(0), drive=period_start(dtype), steps=jnp.int32(0),
                           record=record_start(keep, dtype), progress=progress,
                           const=run_constants(m, f, plan.steps_per_period), plan=plan, settled=settled, x=x,
-                          first=cold)
+                          first=cold, confirming=confirming, check_next=jnp.zeros((), bool))
 
     def fresh(m, it: Item):
         """A lane holding item ``it`` before its first run (which :func:`begin_run` then sets up)."""
@@ -427,8 +455,8 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
                                                                "max_periods") else z for f in steady.Plan._fields))
         lane = _Lane(s0, jnp.int32(0), period_start(dtype), jnp.int32(0), record_start(keep, dtype),
                      steady.start(s0, plan0), run_constants(m, jnp.ones((), dtype), jnp.int32(1)), plan0,
-                     jnp.ones((), bool), st.x_next, jnp.ones((), bool), st,
-                     none, jnp.full((), jnp.nan, dtype), none, jnp.int32(-1), jnp.int32(0),
+                     jnp.ones((), bool), st.x_next, jnp.ones((), bool), jnp.zeros((), bool), jnp.zeros((), bool), st,
+                     none, jnp.full((), jnp.nan, dtype), jnp.zeros((), bool), none, jnp.int32(-1), jnp.int32(0),
                      jnp.int32(0), jnp.full(max_runs, jnp.nan, dtype), jnp.full(max_runs, jnp.nan, dtype),
                      jnp.full(max_runs, -1, jnp.int32), jnp.zeros(max_runs, jnp.int32), jnp.zeros(max_runs, jnp.int32),
                      jnp.zeros((max_runs, 2), dtype))
@@ -450,21 +478,35 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         return r._replace(s=s, record=record, progress=progress)
 
     def end_run(c: _Lane, m, it: Item):
-        """A lane whose run is done: the run's outcome into the item's record, the search's next step."""
+        """A lane whose run is done: the run's outcome into the item's record, the search's next step.
+
+        With ``config.confirm``, an item whose search is done and whose best run started warm gets one
+        more run, from a cold start at the best run's frequency (:func:`check_outcome`); that run only
+        checks the best one and leaves the search as it was."""
         p = c.progress
         rec = record_result(c.record, jnp.minimum(p.k, c.steps // c.plan.steps_per_period))
         f = jnp.exp(c.x)
+        conf = c.confirming
+        # the check is asked the peak's tolerance whatever its speed: it is compared with the best run
+        best_before = jnp.where(conf, jnp.nan, c.best.speed_m_per_s)
         out = run_outcome(m, it.critical_s, c.plan, c.settled, rec, p.converged, p.capped, c.steps, p.accelerated,
-                          f, steady_tol, peak_tol, c.best.speed_m_per_s, config.n_measure)
+                          f, steady_tol, peak_tol, best_before, config.n_measure)
         usable = ((out.status == observables.STATUS["ok"]) | (out.status == observables.STATUS["not_steady"])) & (
             jnp.isfinite(out.speed_m_per_s))
         settled = out.status == observables.STATUS["ok"]
-        better = usable & ~(out.speed_m_per_s <= c.best.speed_m_per_s)  # the first usable run, or a faster one
+        better = ~conf & usable & ~(out.speed_m_per_s <= c.best.speed_m_per_s)  # the first usable run, or a faster one
         best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), out, c.best)
+        checked = check_outcome(best, out, f, steady_tol, peak_tol)
+        best = jax.tree_util.tree_map(lambda a, b: jnp.where(conf, a, b), checked, best)
+        best_x = jnp.where(better, c.x, c.best_x)
+        best_cold = jnp.where(better, c.first, c.best_cold)
         slot = jnp.arange(max_runs) == c.runs
         st = search.next_run(c.search, it.spec, c.x, out.speed_m_per_s, usable, settled)
+        st = jax.tree_util.tree_map(lambda a, b: jnp.where(conf, a, b), c.search, st)
         st = st._replace(stage=jnp.where(c.runs + 1 >= max_runs, search.DONE, st.stage))
-        return c._replace(search=st, best=best, best_x=jnp.where(better, c.x, c.best_x), last=out,
+        check_next = (config.confirm & warm_starts & ~conf & (st.stage == search.DONE) & jnp.isfinite(best_x)
+                      & ~best_cold & (c.runs + 1 < max_runs))
+        return c._replace(search=st, best=best, best_x=best_x, best_cold=best_cold, check_next=check_next, last=out,
                           worst=jnp.maximum(c.worst, out.status), item_steps=c.item_steps + c.steps,
                           runs=c.runs + 1, log_x=jnp.where(slot, c.x, c.log_x),
                           log_v=jnp.where(slot, out.speed_m_per_s, c.log_v),
@@ -521,8 +563,10 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         fresh_items = _gather(items, jnp.where(take_new, new, 0))
         it = _tree_where(take_new, fresh_items, q.items)
         c = _tree_where(take_new, jax.vmap(fresh)(fresh_items.model, fresh_items), q.lanes)
-        cold = take_new | jnp.full(take_new.shape, not warm_starts)
-        begun = jax.vmap(begin_run)(c, it.model, it, c.search.x_next, cold)
+        checking = ~take_new & c.check_next
+        cold = take_new | checking | jnp.full(take_new.shape, not warm_starts)
+        x_next = jnp.where(checking, c.best_x, c.search.x_next)
+        begun = jax.vmap(begin_run)(c, it.model, it, x_next, cold, checking)
         c = _tree_where(take_new | q.again, begun, c)
         held = jnp.where(take_new, new, jnp.where(q.free, size, q.held))
         active = held < size
@@ -532,7 +576,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         c = run_until_a_run_ends(c, it, active)
         ended = active & (c.progress.stage == steady.DONE)
         c = _tree_where(ended, jax.vmap(end_run)(c, it.model, it), c)
-        finished = ended & (c.search.stage == search.DONE)
+        finished = ended & (c.search.stage == search.DONE) & ~c.check_next
         rec = jax.vmap(item_record)(c)
         out = jax.tree_util.tree_map(lambda o, r: o.at[jnp.where(finished, held, size)].set(r), q.out, rec)
         return Queue(c, it, held, nxt, out, finished | ~active, ended & ~finished)

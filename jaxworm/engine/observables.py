@@ -31,7 +31,9 @@ class PeriodRecord(NamedTuple):
 #: The one status table of the package: what each status of a run (or of a sweep's row) means. A
 #: status is stored as its index in :data:`STATUS_NAMES` (the order is fixed: new statuses go last)
 #: and shown as its name. The simulation sets the first six; ``infeasible`` is a design outside the
-#: model or one that cannot be built (:mod:`jaxworm.physics.limits`), never simulated.
+#: model or one that cannot be built (:mod:`jaxworm.physics.limits`), never simulated;
+#: ``start_dependent`` a peak search whose best run a cold start at its frequency does not reproduce
+#: (``RunConfig.confirm``, :func:`jaxworm.engine.loop.run_items`).
 STATUS_MEANINGS = {
     "ok": "steady: the measured speed would move by less than steady_tol with more settling (peak_tol for the run "
           "a peak search reports, where given)",
@@ -42,6 +44,9 @@ STATUS_MEANINGS = {
     "step_too_large": "the time step exceeded the design's stability limit, or left fewer than 50 steps in a drive "
                       "period (the drive is not resolved)",
     "infeasible": "the design lies outside the model or cannot be built (jaxworm.physics.limits) and was not simulated",
+    "start_dependent": "a run from a cold start at the peak's frequency settles more than peak_tol away from the peak "
+                       "search's best run (two periodic states, or one run not converged that far); the cold run's "
+                       "speed is reported",
 }
 STATUS_NAMES = tuple(STATUS_MEANINGS)
 STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}

@@ -48,6 +48,10 @@ class RunConfig:
     starts where that run ended, at the start of a period, and warms up for ``rewarm_periods``
     instead; its own acceleration (at least ``reaccel_min_periods``), settling (``resettle_periods``)
     and window follow, and its steadiness is judged on its own. A start from rest is always from rest.
+    With ``confirm``, a search whose best run started warm runs once more at that frequency from a cold
+    start and reports the point ``start_dependent`` where the two differ by more than the peak's tolerance
+    (:func:`jaxworm.engine.loop.run_items`): warm starts carried from frequency to frequency can ride a
+    periodic state that a start from rest at that frequency does not reach.
     """
 
     settle_s: float = 0.4
@@ -63,6 +67,7 @@ class RunConfig:
     reaccel_min_periods: int = 6
     resettle_periods: int = 1
     peak_tol: float | None = None
+    confirm: bool = False
 
     def __post_init__(self):
         if self.n_measure < 2 or self.n_measure % 2:
@@ -73,6 +78,8 @@ class RunConfig:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
         if self.dt_s is not None and not self.dt_s > 0.0:
             raise ValueError(f"the time step must be positive, got {self.dt_s}")
+        if not isinstance(self.confirm, bool):
+            raise ValueError(f"confirm must be true or false, got {self.confirm!r}")
         if self.start not in STARTS:
             raise ValueError(f"unknown start {self.start!r}; use one of {STARTS}")
         if self.warm_periods < 1 or self.accel_periods < 0 or self.settle_periods < 0 or not self.wind_tol > 0.0:
@@ -89,6 +96,11 @@ class RunConfig:
         """``peak_tol`` as a number (default ``steady_tol``); a run that may be its point's best is asked the
         tighter of it and ``steady_tol`` (:func:`jaxworm.engine.loop.asked_tol`)."""
         return self.steady_tol if self.peak_tol is None else float(self.peak_tol)
+
+    @property
+    def check_runs(self) -> int:
+        """Runs a peak search makes beside its own: 1 for the cold check of ``confirm`` (steady starts)."""
+        return int(self.confirm and self.start == "steady")
 
     @property
     def dt_cap_s(self) -> float:

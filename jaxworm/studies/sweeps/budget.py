@@ -373,8 +373,9 @@ def sweep_estimate(what: str, cases, loads_N, direction: str, grid_Hz, refine_po
     dt = timestep.SAFETY * crit
     if config.dt_s is not None:
         dt = np.minimum(dt, config.dt_s)
-    # the refinement lies inside the grid: its runs cost about what the grid's middle costs
-    freqs = np.concatenate([grid, np.full(int(refine_points), grid[len(grid) // 2])])
+    # the refinement and the cold check of the best (``config.check_runs``) lie inside the grid: their
+    # runs cost about what the grid's middle costs
+    freqs = np.concatenate([grid, np.full(int(refine_points) + config.check_runs, grid[len(grid) // 2])])
     if config.start == "steady":  # whole periods of the run's own frequency: typically, and at most
         most = run_periods(config)[1]
         typical = most - config.accel_periods + min(TYPICAL_ACCEL_PERIODS, config.accel_periods)

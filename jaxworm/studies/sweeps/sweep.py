@@ -77,7 +77,7 @@ DEFAULT_REFINE_POINTS = peak.DEFAULT_REFINE_POINTS
 #: whole periods. A run is ``ok`` when its speed would move by less than 1 % with more settling, and the
 #: run a point reports (any run that may be its search's best) when by less than 0.3 %, the accuracy
 #: the peak search is held to: gaps between the best designs are as small as 1 %.
-SWEEP_CONFIG = RunConfig(settle_s=0.4, n_measure=4, peak_tol=0.003)
+SWEEP_CONFIG = RunConfig(settle_s=0.4, n_measure=4, peak_tol=0.003, confirm=True)
 #: Lanes per kernel call (:data:`jaxworm.engine.batch.DEFAULT_BATCH`).
 DEFAULT_BATCH = engine.DEFAULT_BATCH
 
@@ -246,7 +246,7 @@ class _RunSettings:
 
     @property
     def runs_per_point(self) -> int:
-        return len(self.grid_Hz) + self.refine_points
+        return len(self.grid_Hz) + self.refine_points + self.config.check_runs
 
     def on_platform(self, platform: str):
         """The plan for workers on ``platform``: on a GPU, kernel calls of the GPU's batch

@@ -22,6 +22,8 @@ Example (``jaxworm/studies/sweeps/specs/fig14b.toml``, found by the name ``fig14
     start = "steady"        # or "rest": start from rest and settle (see jaxworm.engine.plans)
     settle_s = 0.4          # least settling time (s) of a start from rest
     n_measure = 4
+    peak_tol = 0.003        # steadiness asked of the run a point reports (steady_tol = 0.01 of the others)
+    confirm = true          # check each peak with a run from a cold start at its frequency
     settle_taus = 5         # settle this many rotor-coupler time constants (0: settle_s for all)
     max_settle_s = 1.2
 
@@ -88,7 +90,7 @@ _DESIGN_KEYS = {"kind", "n", "seed"}
 #: How a multi-factor spec picks its designs (see the module docstring).
 DESIGN_KINDS = ("full", "subset", "sobol", "lhs")
 _FREQ_KEYS = {"grid_Hz", "start", "stop", "step", "refine_points"}
-_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "peak_tol", "settle_taus", "max_settle_s", "start"}
+_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "peak_tol", "confirm", "settle_taus", "max_settle_s", "start"}
 _RANGE_KEYS = {"start", "stop", "step", "num"}
 
 
@@ -113,7 +115,8 @@ class SpecSettings:
 
     def run_config(self, default: RunConfig) -> RunConfig:
         """``default`` with this spec's ``[run]`` settings."""
-        run = {k: v for k, v in self.run if k in ("settle_s", "n_measure", "steady_tol", "peak_tol", "start")}
+        keys = ("settle_s", "n_measure", "steady_tol", "peak_tol", "confirm", "start")
+        run = {k: v for k, v in self.run if k in keys}
         return dataclasses.replace(default, **run) if run else default
 
     def settling(self):
@@ -420,6 +423,10 @@ def _operating(src, data, varied: set[str]) -> dict:
             if k == "n_measure":
                 if isinstance(v, bool) or not isinstance(v, int) or v < 2 or v % 2:
                     raise _err(src, "run.n_measure", f"must be an even integer >= 2, got {v!r}")
+                run[k] = v
+            elif k == "confirm":
+                if not isinstance(v, bool):
+                    raise _err(src, "run.confirm", f"must be true or false, got {v!r}")
                 run[k] = v
             elif k == "start":
                 if v not in STARTS:
