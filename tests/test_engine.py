@@ -388,17 +388,19 @@ def _outcome(speed, status):
 
 
 @pytest.mark.parametrize("best, cold, expected", [
-    ((1.0, "ok"), (1.002, "ok"), (1.0, "ok")),  # they agree within 0.3 %: the best run stands
-    ((1.0, "ok"), (0.998, "not_steady"), (1.0, "ok")),
-    ((1.0, "not_steady"), (1.002, "ok"), (1.002, "ok")),  # they agree and only the cold run is settled
+    ((1.0, "ok"), (1.002, "ok"), (1.002, "ok")),  # they agree within 0.3 %: the cold run is reported
+    ((1.0, "not_steady"), (1.002, "ok"), (1.002, "ok")),
+    ((1.0, "ok"), (0.998, "not_steady"), (1.0, "ok")),  # they agree and only the best run is settled
+    ((1.0, "not_steady"), (0.998, "not_steady"), (0.998, "not_steady")),
     ((1.0, "ok"), (0.9, "ok"), (0.9, "start_dependent")),  # they do not: the cold run, flagged
     ((1.0, "ok"), (1.1, "ok"), (1.1, "start_dependent")),
     ((1.0, "ok"), (0.9, "not_steady"), (0.9, "not_steady")),  # the cold run's own flag
     ((1.0, "ok"), (np.nan, "clearance"), (np.nan, "clearance")),
     ((0.05, "ok"), (0.01, "not_steady"), (0.05, "ok")),  # both stalled (below 0.1): nothing either way
+    ((0.05, "ok"), (0.01, "ok"), (0.01, "ok")),
     ((0.05, "ok"), (0.2, "ok"), (0.2, "start_dependent")),  # only one stalled
 ])
-def test_the_cold_check_of_a_peak_stands_where_it_disagrees(best, cold, expected):
+def test_the_cold_check_of_a_peak_is_reported_and_flags_a_disagreement(best, cold, expected):
     got = loop.check_outcome(_outcome(*best), _outcome(*cold), jnp.asarray(1e6), 0.01, 0.003)  # floor 0.1 m/s
     np.testing.assert_equal(float(got.speed_m_per_s), expected[0])
     assert observables.STATUS_NAMES[int(got.status)] == expected[1]
@@ -429,9 +431,13 @@ def test_a_peak_on_a_state_a_start_from_rest_does_not_reach_is_flagged():
     assert checked["speed_m_per_s"][0] == cold["speed_m_per_s"][0]
     assert checked["steps"][0] == unchecked["steps"][0] + cold["n_steps"][0]
     assert checked["runs"][0] == unchecked["runs"][0] + 1
-    # the prototype's check agrees: its row stands, one run (the check) more
-    for key in ("best_frequency_Hz", "speed_m_per_s", "status"):
-        assert checked[key][1] == unchecked[key][1], key
+    # the prototype's check agrees: the point is the cold run at the search's frequency, the operating
+    # point alone, one run (the check) more
+    f1 = checked["best_frequency_Hz"][1]
+    single = engine.run_points(engine.take(designs, [1]), [1.0], [500.0], [f1], SWEEP_CONFIG)
+    assert f1 == unchecked["best_frequency_Hz"][1] and checked["status"][1] == observables.STATUS["ok"]
+    assert checked["speed_m_per_s"][1] == single["speed_m_per_s"][0]
+    assert checked["speed_m_per_s"][1] == pytest.approx(unchecked["speed_m_per_s"][1], rel=SWEEP_CONFIG.peak_tol)
     assert checked["runs"][1] == unchecked["runs"][1] + 1
     alone = peak.peak_over_frequency(engine.take(designs, [1]), [1.0], loads[1:], grid, SWEEP_CONFIG, refine_points=0)
     for key in ("best_frequency_Hz", "speed_m_per_s", "status", "steps", "runs"):

@@ -306,14 +306,15 @@ def check_outcome(best: Outcome, cold: Outcome, frequency_Hz, steady_tol, peak_t
     """A point's outcome after ``cold``, the run from a cold start at the frequency of its search's best
     run ``best`` (traced; ``RunConfig.confirm``).
 
-    The two agree where their speeds differ by at most the peak's tolerance (the tighter of
-    ``steady_tol`` and ``peak_tol``) of the best run's speed, or where both have stalled (slower than
-    the steadiness test's floor, :data:`jaxworm.engine.observables.ADVANCE_FLOOR_M` a period, within
-    which a speed is nothing). Where they agree, the best run stands, or the cold run where only it is
-    settled (``ok``). Where they do not, the point is the cold run, ``start_dependent`` where that run is
-    settled (else its own status): the speed the search found is not the one a start from rest reaches
-    at that frequency within the tolerance (two periodic states, the upper one reached only by coming
-    from another frequency, or one of the runs not converged that far).
+    The cold run is what the point reports: the speed a start from rest reaches at that frequency, the
+    same run as that operating point alone. The two agree where their speeds differ by at most the
+    peak's tolerance (the tighter of ``steady_tol`` and ``peak_tol``) of the best run's speed, or where
+    both have stalled (slower than the steadiness test's floor,
+    :data:`jaxworm.engine.observables.ADVANCE_FLOOR_M` a period, within which a speed is nothing); where
+    they agree and only the best run is settled (``ok``), the best run stands. Where they do not agree,
+    the cold run is ``start_dependent`` if it is settled (else it keeps its own status): the search's
+    path found another speed at that frequency than a start from rest (two periodic states, the upper
+    one reached only by coming from another frequency, or one of the runs not converged that far).
     """
     ok = observables.STATUS["ok"]
     stall = observables.ADVANCE_FLOOR_M * frequency_Hz
@@ -322,8 +323,8 @@ def check_outcome(best: Outcome, cold: Outcome, frequency_Hz, steady_tol, peak_t
     agree = (jnp.abs(w - v) <= tol * jnp.abs(v)) | ((jnp.abs(v) < stall) & (jnp.abs(w) < stall))
     flag = ~agree & (cold.status == ok)
     cold = cold._replace(status=jnp.where(flag, observables.STATUS["start_dependent"], cold.status))
-    take_cold = ~agree | ((best.status != ok) & (cold.status == ok))
-    return jax.tree_util.tree_map(lambda a, b: jnp.where(take_cold, a, b), cold, best)
+    keep_best = agree & (best.status == ok) & (cold.status != ok)
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(keep_best, a, b), best, cold)
 
 
 class _Lane(NamedTuple):
@@ -481,8 +482,8 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         """A lane whose run is done: the run's outcome into the item's record, the search's next step.
 
         With ``config.confirm``, an item whose search is done and whose best run started warm gets one
-        more run, from a cold start at the best run's frequency (:func:`check_outcome`); that run only
-        checks the best one and leaves the search as it was."""
+        more run, from a cold start at the best run's frequency (:func:`check_outcome`); that run leaves
+        the search as it was."""
         p = c.progress
         rec = record_result(c.record, jnp.minimum(p.k, c.steps // c.plan.steps_per_period))
         f = jnp.exp(c.x)

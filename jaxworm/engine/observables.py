@@ -44,9 +44,9 @@ STATUS_MEANINGS = {
     "step_too_large": "the time step exceeded the design's stability limit, or left fewer than 50 steps in a drive "
                       "period (the drive is not resolved)",
     "infeasible": "the design lies outside the model or cannot be built (jaxworm.physics.limits) and was not simulated",
-    "start_dependent": "a run from a cold start at the peak's frequency settles more than peak_tol away from the peak "
-                       "search's best run (two periodic states, or one run not converged that far); the cold run's "
-                       "speed is reported",
+    "start_dependent": "a run from a cold start at the peak's frequency (the speed reported) settles more than "
+                       "peak_tol away from the peak search's best run (two periodic states, or one run not converged "
+                       "that far)",
 }
 STATUS_NAMES = tuple(STATUS_MEANINGS)
 STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}

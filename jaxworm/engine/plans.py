@@ -49,9 +49,9 @@ class RunConfig:
     instead; its own acceleration (at least ``reaccel_min_periods``), settling (``resettle_periods``)
     and window follow, and its steadiness is judged on its own. A start from rest is always from rest.
     With ``confirm``, a search whose best run started warm runs once more at that frequency from a cold
-    start and reports the point ``start_dependent`` where the two differ by more than the peak's tolerance
-    (:func:`jaxworm.engine.loop.run_items`): warm starts carried from frequency to frequency can ride a
-    periodic state that a start from rest at that frequency does not reach.
+    start and reports that run, ``start_dependent`` where the two differ by more than the peak's
+    tolerance (:func:`jaxworm.engine.loop.check_outcome`): warm starts carried from frequency to
+    frequency can ride a periodic state that a start from rest at that frequency does not reach.
     """
 
     settle_s: float = 0.4
