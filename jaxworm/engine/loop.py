@@ -488,7 +488,8 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         rec = record_result(c.record, jnp.minimum(p.k, c.steps // c.plan.steps_per_period))
         f = jnp.exp(c.x)
         conf = c.confirming
-        # the check is asked the peak's tolerance whatever its speed: it is compared with the best run
+        # the check is not ranked against the best run but compared with it: it is asked the peak's
+        # tolerance (a stalled one the steadiness test's, as any run)
         best_before = jnp.where(conf, jnp.nan, c.best.speed_m_per_s)
         out = run_outcome(m, it.critical_s, c.plan, c.settled, rec, p.converged, p.capped, c.steps, p.accelerated,
                           f, steady_tol, peak_tol, best_before, config.n_measure)
