@@ -48,6 +48,16 @@ def test_a_point_without_a_usable_run_counts_as_no_power():
     res = sa.analyse(plan, samples, n_boot=5)
     assert res.unusable == 2
     assert set(res.indices["load_N"]) == {300.0, 500.0} and len(res.indices) == 2 * len(sa.DEFAULT_BOUNDS)
+    # a point whose status is not a usable run's counts as no power, whatever speed it carries
+    samples["status_300N"], samples["status_500N"] = "ok", "ok"
+    samples.loc[[4], "status_300N"] = "start_dependent"
+    samples.loc[[5], "status_300N"] = "not_steady"
+    samples.loc[[2], "status_500N"] = "clearance"
+    flagged = sa.analyse(plan, samples, n_boot=5)
+    assert flagged.unusable == 3
+    power = flagged.power_density()
+    assert power[4, 0] == 0.0 and power[2, 1] == 0.0
+    assert power[5, 0] == samples[plan.power_density_columns()[0]].iloc[5] > 0.0
 
 
 def test_a_load_where_no_design_moves_has_undefined_indices_and_says_so(tmp_path, capsys):

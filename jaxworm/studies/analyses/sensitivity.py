@@ -241,11 +241,21 @@ def read_samples(plan: SensitivityPlan, path, *, source: str | Path | None = Non
     return samples
 
 
+#: The statuses whose speed a point's power density is taken from (the sweeps' usable runs).
+USABLE_STATUSES = ("ok", "not_steady")
+
+
 def _analysed_power(plan: SensitivityPlan, samples) -> tuple[np.ndarray, np.ndarray]:
     """(designs, loads) power densities of ``samples`` with every point without a usable run as 0 W/kg,
-    and where those points are."""
+    and where those points are: no finite power density, or (where the table has the load's
+    ``status_<L>N`` column) a status other than :data:`USABLE_STATUSES` (a ``start_dependent`` or
+    ``clearance`` point may carry the speed of its cold check)."""
     power = np.stack([samples[c].to_numpy(float) for c in plan.power_density_columns()], axis=1)
     bad = ~np.isfinite(power)
+    for j, load in enumerate(plan.loads_N):
+        col = f"status_{load:g}N"
+        if col in samples.columns:
+            bad[:, j] |= ~samples[col].isin(USABLE_STATUSES).to_numpy()
     return np.where(bad, 0.0, power), bad
 
 
