@@ -341,8 +341,7 @@ class _Lane(NamedTuple):
     settled: jax.Array  # a start from rest that settles (True for a steady start)
     x: jax.Array  # ln f of the run
     first: jax.Array  # the run starts cold (the load ramps in over its first period)
-    confirming: jax.Array  # the run is the cold check of the item's best run
-    check_next: jax.Array  # the item's next run is that check
+    check_next: jax.Array  # the item's next run is the cold check of its best run
     search: search.State
     best: Outcome
     best_x: jax.Array
@@ -425,10 +424,9 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         w = jnp.where(two & (x2 != x1), w1 + (w2 - w1) * (x - x1) / span, w1)
         return jnp.clip(w, 0.0, jnp.stack(mdl.stall_winds(m)))
 
-    def begin_run(c: _Lane, m, it: Item, x, cold, confirming):
+    def begin_run(c: _Lane, m, it: Item, x, cold):
         """Lane ``c`` set up for a run at ln f = ``x``: from rest where ``cold``, else from where it is,
-        its rotors turned to the wind-ups predicted for ``x``; ``confirming``: the run is the cold check of
-        the item's best run."""
+        its rotors turned to the wind-ups predicted for ``x``."""
         f = jnp.exp(x)
         bound = step_bound(it.dt_cap_s, it.critical_s)
         plan, settled = plans.plan_run(m, f, bound, config.start, config, settle_min, settling, warm=~cold)
@@ -443,7 +441,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         return c._replace(s=s, i=jnp.int32(0), drive=period_start(dtype), steps=jnp.int32(0),
                           record=record_start(keep, dtype), progress=progress,
                           const=run_constants(m, f, plan.steps_per_period), plan=plan, settled=settled, x=x,
-                          first=cold, confirming=confirming, check_next=jnp.zeros((), bool))
+                          first=cold, check_next=jnp.zeros((), bool))
 
     def fresh(m, it: Item):
         """A lane holding item ``it`` before its first run (which :func:`begin_run` then sets up)."""
@@ -456,7 +454,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
                                                                "max_periods") else z for f in steady.Plan._fields))
         lane = _Lane(s0, jnp.int32(0), period_start(dtype), jnp.int32(0), record_start(keep, dtype),
                      steady.start(s0, plan0), run_constants(m, jnp.ones((), dtype), jnp.int32(1)), plan0,
-                     jnp.ones((), bool), st.x_next, jnp.ones((), bool), jnp.zeros((), bool), jnp.zeros((), bool), st,
+                     jnp.ones((), bool), st.x_next, jnp.ones((), bool), jnp.zeros((), bool), st,
                      none, jnp.full((), jnp.nan, dtype), jnp.zeros((), bool), none, jnp.int32(-1), jnp.int32(0),
                      jnp.int32(0), jnp.full(max_runs, jnp.nan, dtype), jnp.full(max_runs, jnp.nan, dtype),
                      jnp.full(max_runs, -1, jnp.int32), jnp.zeros(max_runs, jnp.int32), jnp.zeros(max_runs, jnp.int32),
@@ -483,11 +481,12 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
 
         With ``config.confirm``, an item whose search is done and whose best run started warm gets one
         more run, from a cold start at the best run's frequency (:func:`check_outcome`); that run leaves
-        the search as it was."""
+        the search as it was. A run that ends with its item's search done is that check: a search that
+        is done asks for no other run."""
         p = c.progress
         rec = record_result(c.record, jnp.minimum(p.k, c.steps // c.plan.steps_per_period))
         f = jnp.exp(c.x)
-        conf = c.confirming
+        conf = c.search.stage == search.DONE
         # the check is not ranked against the best run but compared with it: it is asked the peak's
         # tolerance (a stalled one the steadiness test's, as any run)
         best_before = jnp.where(conf, jnp.nan, c.best.speed_m_per_s)
@@ -568,7 +567,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         checking = ~take_new & c.check_next
         cold = take_new | checking | jnp.full(take_new.shape, not warm_starts)
         x_next = jnp.where(checking, c.best_x, c.search.x_next)
-        begun = jax.vmap(begin_run)(c, it.model, it, x_next, cold, checking)
+        begun = jax.vmap(begin_run)(c, it.model, it, x_next, cold)
         c = _tree_where(take_new | q.again, begun, c)
         held = jnp.where(take_new, new, jnp.where(q.free, size, q.held))
         active = held < size

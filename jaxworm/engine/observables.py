@@ -50,6 +50,8 @@ STATUS_MEANINGS = {
 }
 STATUS_NAMES = tuple(STATUS_MEANINGS)
 STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}
+#: The statuses whose speed may stand for a point (a run settled or still drifting); the others have none.
+USABLE_STATUSES = ("ok", "not_steady")
 
 #: Advance per period (m) below which differences count as zero for the steadiness test.
 ADVANCE_FLOOR_M = 0.1e-6

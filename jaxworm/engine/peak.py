@@ -40,7 +40,7 @@ DEFAULT_GAIN_TOL = 2e-4
 
 def usable(speed, status):
     """Speeds that may compete for the peak (status ok or not_steady), else -inf."""
-    ok = (status == observables.STATUS["ok"]) | (status == observables.STATUS["not_steady"])
+    ok = np.isin(status, [observables.STATUS[name] for name in observables.USABLE_STATUSES])
     return np.where(ok & np.isfinite(speed), speed, -np.inf)
 
 

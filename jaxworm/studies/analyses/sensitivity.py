@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS
+from jaxworm.engine.observables import USABLE_STATUSES
 from jaxworm.engine.plans import RunConfig
 from jaxworm.physics.factors import CONTINUOUS_FACTORS
 
@@ -241,14 +242,11 @@ def read_samples(plan: SensitivityPlan, path, *, source: str | Path | None = Non
     return samples
 
 
-#: The statuses whose speed a point's power density is taken from (the sweeps' usable runs).
-USABLE_STATUSES = ("ok", "not_steady")
-
-
 def _analysed_power(plan: SensitivityPlan, samples) -> tuple[np.ndarray, np.ndarray]:
     """(designs, loads) power densities of ``samples`` with every point without a usable run as 0 W/kg,
     and where those points are: no finite power density, or (where the table has the load's
-    ``status_<L>N`` column) a status other than :data:`USABLE_STATUSES` (a ``start_dependent`` or
+    ``status_<L>N`` column) a status other than
+    :data:`jaxworm.engine.observables.USABLE_STATUSES` (a ``start_dependent`` or
     ``clearance`` point may carry the speed of its cold check)."""
     power = np.stack([samples[c].to_numpy(float) for c in plan.power_density_columns()], axis=1)
     bad = ~np.isfinite(power)

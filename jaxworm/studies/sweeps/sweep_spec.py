@@ -90,7 +90,9 @@ _DESIGN_KEYS = {"kind", "n", "seed"}
 #: How a multi-factor spec picks its designs (see the module docstring).
 DESIGN_KINDS = ("full", "subset", "sobol", "lhs")
 _FREQ_KEYS = {"grid_Hz", "start", "stop", "step", "refine_points"}
-_RUN_KEYS = {"settle_s", "n_measure", "steady_tol", "peak_tol", "confirm", "settle_taus", "max_settle_s", "start"}
+#: The ``[run]`` keys that are RunConfig fields, and all of them (with the settling rule's).
+_CONFIG_KEYS = ("settle_s", "n_measure", "steady_tol", "peak_tol", "confirm", "start")
+_RUN_KEYS = {*_CONFIG_KEYS, "settle_taus", "max_settle_s"}
 _RANGE_KEYS = {"start", "stop", "step", "num"}
 
 
@@ -115,8 +117,7 @@ class SpecSettings:
 
     def run_config(self, default: RunConfig) -> RunConfig:
         """``default`` with this spec's ``[run]`` settings."""
-        keys = ("settle_s", "n_measure", "steady_tol", "peak_tol", "confirm", "start")
-        run = {k: v for k, v in self.run if k in keys}
+        run = {k: v for k, v in self.run if k in _CONFIG_KEYS}
         return dataclasses.replace(default, **run) if run else default
 
     def settling(self):
