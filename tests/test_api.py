@@ -6,6 +6,8 @@ a loose steadiness tolerance) serves every test, so the compiled kernels are sha
 
 import dataclasses
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -52,6 +54,14 @@ def test_one_status_table_with_the_runs_codes_first_and_a_meaning_for_each():
     assert tuple(jaxworm.STATUS_MEANINGS) == names
     assert all(isinstance(m, str) and len(m) > 10 for m in jaxworm.STATUS_MEANINGS.values())
     assert [observables.STATUS[n] for n in names] == list(range(len(names)))
+
+
+def test_usable_statuses_are_the_same_on_host_and_in_a_trace():
+    codes = np.array([-1, *range(len(observables.STATUS_NAMES))])
+    want = np.array([c >= 0 and observables.STATUS_NAMES[c] in ("ok", "not_steady") for c in codes])
+    assert observables.USABLE_STATUSES == ("ok", "not_steady")
+    assert np.array_equal(observables.usable_status(codes), want)
+    assert np.array_equal(np.asarray(jax.jit(observables.usable_status)(jnp.asarray(codes, jnp.int32))), want)
 
 
 def test_the_exports_are_there():

@@ -492,8 +492,7 @@ def run_items(items: Item, config, settle_min, settling, steady_tol, peak_tol, *
         best_before = jnp.where(conf, jnp.nan, c.best.speed_m_per_s)
         out = run_outcome(m, it.critical_s, c.plan, c.settled, rec, p.converged, p.capped, c.steps, p.accelerated,
                           f, steady_tol, peak_tol, best_before, config.n_measure)
-        usable = ((out.status == observables.STATUS["ok"]) | (out.status == observables.STATUS["not_steady"])) & (
-            jnp.isfinite(out.speed_m_per_s))
+        usable = observables.usable_status(out.status) & jnp.isfinite(out.speed_m_per_s)
         settled = out.status == observables.STATUS["ok"]
         better = ~conf & usable & ~(out.speed_m_per_s <= c.best.speed_m_per_s)  # the first usable run, or a faster one
         best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), out, c.best)

@@ -53,6 +53,15 @@ STATUS = {name: i for i, name in enumerate(STATUS_NAMES)}
 #: The statuses whose speed may stand for a point (a run settled or still drifting); the others have none.
 USABLE_STATUSES = ("ok", "not_steady")
 
+
+def usable_status(status):
+    """Whether each status code (a numpy or jax array of indices into :data:`STATUS_NAMES`) is one of
+    :data:`USABLE_STATUSES`: the point has a speed that may stand for it."""
+    out = status == STATUS[USABLE_STATUSES[0]]
+    for name in USABLE_STATUSES[1:]:
+        out = out | (status == STATUS[name])
+    return out
+
 #: Advance per period (m) below which differences count as zero for the steadiness test.
 ADVANCE_FLOOR_M = 0.1e-6
 #: Screw speed (m/s) above which a run is taken to have diverged (the actuator moves mm/s).

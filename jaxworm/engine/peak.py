@@ -40,8 +40,7 @@ DEFAULT_GAIN_TOL = 2e-4
 
 def usable(speed, status):
     """Speeds that may compete for the peak (status ok or not_steady), else -inf."""
-    ok = np.isin(status, [observables.STATUS[name] for name in observables.USABLE_STATUSES])
-    return np.where(ok & np.isfinite(speed), speed, -np.inf)
+    return np.where(observables.usable_status(np.asarray(status)) & np.isfinite(speed), speed, -np.inf)
 
 
 def peak_over_frequency(designs: Design, push, load_N, grid=DEFAULT_GRID_HZ, config=None, *,

@@ -122,7 +122,7 @@ def screen(problem, req: Requirement, runs: int, *, seed: int = 0, base: Design 
     import jax
     import jax.numpy as jnp
 
-    from jaxworm.engine.observables import STATUS
+    from jaxworm.engine.observables import usable_status
     from jaxworm.physics import limits
     from jaxworm.physics.model import direction_weight
     from jaxworm.physics.prototype import PROTOTYPE
@@ -142,7 +142,7 @@ def screen(problem, req: Requirement, runs: int, *, seed: int = 0, base: Design 
     res = grd.plain_values(grd.base_batch(base_m, runs), np.concatenate([x, f[:, None]], 1),
                            direction_weight(p.direction), p.load_N, to_design=fmap, config=p.config)
     designs = jax.vmap(fmap)(grd.base_batch(base_m, runs), jnp.asarray(x))
-    ok = np.array(limits.summary(designs, float(p.load_N))["buildable"], bool) & (res["status"] <= STATUS["not_steady"])
+    ok = np.array(limits.summary(designs, float(p.load_N))["buildable"], bool) & usable_status(res["status"])
     speed = np.where(ok, 1e3 * res["speed_m_per_s"], -np.inf)
     if not np.any(np.isfinite(speed)):
         return None

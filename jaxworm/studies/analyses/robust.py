@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS, DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
-from jaxworm.engine.observables import STATUS
+from jaxworm.engine.observables import STATUS, usable_status
 from jaxworm.physics import factors as fct
 from jaxworm.physics.design import Design
 
@@ -294,8 +294,7 @@ class Evaluation:
 
 
 def _usable(res) -> np.ndarray:
-    ok = (res["status"] == STATUS["ok"]) | (res["status"] == STATUS["not_steady"])
-    return ok & np.isfinite(res["speed_m_per_s"])
+    return usable_status(res["status"]) & np.isfinite(res["speed_m_per_s"])
 
 
 def _default_config():
@@ -754,7 +753,7 @@ def model_runs(problem, bases: Design, x, frequencies_Hz, *, rel_step: float | N
     r = grd.sensitivities(bases, theta, direction_weight(problem.direction), np.full(n_m, problem.load_N),
                           to_design=grd.FactorMap(problem.names, problem.envelope), config=problem.config,
                           method="fd", rel_step=grd.DEFAULT_REL_STEP if rel_step is None else rel_step)
-    ok = (r["status"] <= STATUS["not_steady"]) & np.isfinite(r["power_density_W_per_kg"])
+    ok = usable_status(r["status"]) & np.isfinite(r["power_density_W_per_kg"])
     for key in ("speed_m_per_s", "power_density_W_per_kg"):
         r[key] = np.where(ok, r[key], np.nan)
     for key in ("d_speed", "d_power_density"):  # a difference with a failed side says nothing

@@ -41,7 +41,7 @@ import numpy as np
 
 from jaxworm.engine import timestep
 from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS, DEFAULT_REFINE_POINTS
-from jaxworm.engine.observables import STATUS
+from jaxworm.engine.observables import STATUS, usable_status
 from jaxworm.physics import factors as fct
 from jaxworm.physics import geometry, stack
 from jaxworm.physics.design import PROTOTYPE_MASS_KG, Design
@@ -476,8 +476,7 @@ def study(n_samples: int, *, seed: int = 0, config=None, grid_Hz=GRID_HZ, refine
                       batch=DEFAULT_BATCH, workers=workers, store=store, keep_store=keep_store, progress=progress,
                       stop_after=stop_after, executor=executor)
     infeasible = res["status"] == STATUS["infeasible"]  # not simulated
-    usable = (res["status"] == STATUS["ok"]) | (res["status"] == STATUS["not_steady"])
-    usable &= np.isfinite(res["speed_m_per_s"])
+    usable = usable_status(res["status"]) & np.isfinite(res["speed_m_per_s"])
     runs = []
     for k, (i, factor, value, load) in enumerate(points):
         ok = bool(usable[k])

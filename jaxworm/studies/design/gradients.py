@@ -156,10 +156,6 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, config: RunCon
     return batch.run_points(designs, push, load, theta[:, -1], config, batch=batch_lanes, dt_cap_s=dt_cap_s)
 
 
-def _usable(status):
-    return status <= observables.STATUS["not_steady"]
-
-
 def central_differences(base: Design, theta, push, load_N, *, to_design, rel_step=DEFAULT_REL_STEP,
                         config: RunConfig = DEFAULT_CONFIG, columns=None) -> dict:
     """Central differences of speed, mass and power density in the columns of ``theta``.
@@ -212,7 +208,7 @@ def central_differences(base: Design, theta, push, load_N, *, to_design, rel_ste
             for key, src in (("d_speed", "speed_m_per_s"), ("d_mass", "mass_kg"),
                              ("d_power_density", "power_density_W_per_kg")):
                 out[key][i, j] = (res[src][hi] - res[src][lo]) / span
-            out["d_ok"][i, j] = bool(np.all(_usable(res["status"][r:r + 2])))
+            out["d_ok"][i, j] = bool(np.all(observables.usable_status(res["status"][r:r + 2])))
     out["rel_step"] = h
     out["runs"] = len(rows)
     out["steps"] = int(np.sum(res["n_steps"]))
@@ -359,7 +355,7 @@ def peak_differences(load_N, factors: dict | None = None, *, material: str | Non
     res = peak_over_frequency(designs, direction_weight(direction), np.tile(load, len(rows)), grid, config,
                               **(GRADIENT_SEARCH if search is None else search))
     pd = res["power_density_W_per_kg"].reshape(k, 2, load.size).transpose(2, 0, 1)
-    ok = _usable(res["status"]).reshape(k, 2, load.size).transpose(2, 0, 1).all(axis=2)
+    ok = observables.usable_status(res["status"]).reshape(k, 2, load.size).transpose(2, 0, 1).all(axis=2)
     return {"d_power_density": (pd[:, :, 0] - pd[:, :, 1]) / (2.0 * step[None, :]),
             "peak_power_density_W_per_kg": pd, "d_ok": ok, "names": list(fmap.names), "rel_step": rel_step,
             "runs": int(np.sum(res["runs"])), "steps": int(np.sum(res["steps"]))}
