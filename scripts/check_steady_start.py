@@ -175,10 +175,11 @@ def main() -> int:
     rows, table = [], []
     results = []
     if args.points in ("study", "table"):
-        # what the study reports: the peak search's own run at the best frequency, most of them warm starts
-        # from the search's previous run (no run here; steps per run are not in the tables)
+        # what the study reports: at each point's best frequency the cold check of the search's best run
+        # (RunConfig.confirm), or that run itself where it started cold or where only it settled and the two
+        # agree (no run here; steps per run are not in the tables)
         code = np.array([STATUS.get(s, -1) for s in reported_status])
-        results.append((f"the {args.points}'s reported speeds (its search's runs)",
+        results.append((f"the {args.points}'s reported speeds (its searches' cold checks)",
                         {"speed_m_per_s": reported, "status": code, "n_steps": np.full(code.size, np.nan)}, np.nan))
     results += [(name, *run(cfg, settling)) for name, cfg, settling in candidates]
     for name, r, secs in results:
