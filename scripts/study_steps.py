@@ -7,7 +7,8 @@ Runs ``jaxworm study --no-plot`` in this process (one worker, so that every peak
 steps per period, steps and accelerated periods, from the search's log) and prints: the runs and steps in
 all, the share of the steps spent in the steady start's accelerated periods, the share of each point's
 first run (a cold start), of the cold check of its best (``RunConfig.confirm``: the one run at a
-frequency the point ran before) and of the runs between, the periods a run takes (in all and
+frequency the point ran before) and of the runs between, the runs a point and share of the steps of the
+climb (its runs at coarse-grid cells, the first among them) and of the refinement, the periods a run takes (in all and
 accelerated, with percentiles), what one period of every run costs (the steps saved by a period fewer
 in every run), and a line per frequency. The numbers are the study's own: the tables it writes are
 those of ``jaxworm study``.
@@ -48,9 +49,14 @@ def main() -> int:
             repeat[:, j] = np.any(freq[:, :j] == freq[:, j:j + 1], axis=1)
         first = np.zeros(freq.shape, bool)
         first[:, 0] = True
+        # a run at one of its point's coarse-grid cells is the climb's (the cold check may land on one too)
+        grid = np.asarray(grid_Hz, float).reshape(freq.shape[0], -1)
+        used = np.arange(grid.shape[1])[None, :] < np.asarray(cells).reshape(-1, 1)
+        near = np.isclose(freq[:, :, None], grid[:, None, :], rtol=1e-9, atol=0.0)  # exp(ln f) is f to rounding
+        climb = np.any(near & used[:, None, :], axis=2) & ~repeat
         per_period = timestep.steps_per_period(np.where(made, freq, 1.0), np.broadcast_to(bound[:, None], freq.shape))
         runs.append(tuple(x[made] for x in (freq, per_period, out["log_steps"], out["log_accel_periods"], first,
-                                              repeat)))
+                                              repeat, climb)))
         return out
 
     peak.run_items = recorded  # the peak search looks it up in its module at every call
@@ -62,7 +68,7 @@ def main() -> int:
         peak.run_items = run_items
     if rc:
         return rc
-    freq, per_period, steps, accel, first, check = (np.concatenate(x) for x in zip(*runs, strict=True))
+    freq, per_period, steps, accel, first, check, climb = (np.concatenate(x) for x in zip(*runs, strict=True))
     per_period = per_period.astype(np.int64)
     periods = steps / per_period
     total = steps.sum()
@@ -73,6 +79,10 @@ def main() -> int:
     print(f"first runs (cold) {first.sum()}: {100 * steps[first].sum() / total:.0f} % of the steps; cold checks "
           f"{check.sum()}: {100 * steps[check].sum() / total:.0f} %; the runs between {between.sum()}: "
           f"{100 * steps[between].sum() / total:.0f} %")
+    points, refine = first.sum(), between & ~climb
+    print(f"the climb (runs at coarse-grid cells, the first among them) {climb.sum() / points:.2f} runs a point, "
+          f"{100 * steps[climb].sum() / total:.0f} % of the steps; the refinement {refine.sum() / points:.2f} "
+          f"runs a point, {100 * steps[refine].sum() / total:.0f} %")
     print(f"periods a run: median {np.median(periods):.0f}, accelerated 10/50/90 % "
           f"{np.percentile(accel, 10):.0f}/{np.median(accel):.0f}/{np.percentile(accel, 90):.0f}, most {accel.max()}")
     print(f"one period of every run: {per_period.sum():.3g} steps ({100 * per_period.sum() / total:.1f} % of all)")
