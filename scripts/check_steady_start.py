@@ -16,12 +16,13 @@ The reference is a start from rest settled for 60 rotor-coupler time constants (
 measured over the same window as every candidate (the sweeps' ``n_measure``), so that the
 comparison is of the starts alone. 20 time constants, the length first asked for, is itself a
 candidate: some points drift at an even rate for hundreds of periods (the prototype at 300 N /
-103 Hz for ~250) and are not settled by then. With ``--points study`` or ``table`` the first row is what the
-study or the table itself reports at those points (its peak searches' cold checks, or the best run where
-that started cold or alone settled within the check's agreement): the accuracy of its tables, not of a start. Each candidate is scored by how many points it reports
-``ok`` among those the reference settles, the largest and 95th-percentile error of its ``ok``
-points, how many ``ok`` points are off by more than 0.3 %, how many it flags although they are
-within 0.3 %, and its mean steps per run. Writes ``steady_vs_rest.csv`` (every run) and
+103 Hz for ~250) and are not settled by then. With ``--points study`` or ``table`` the first row is
+what the study or the table itself reports at those points (its peak searches' cold checks, or the best
+run where that started cold or alone settled within the check's agreement): the accuracy of its
+tables, not of a start. Each candidate is scored by how many points it reports ``ok`` among those the
+reference settles, the largest and 95th-percentile error of its ``ok`` points, how many ``ok`` points
+are off by more than 0.3 %, how many it flags although they are within 0.3 %, and its mean steps per
+run. Writes ``steady_vs_rest.csv`` (every run) and
 ``steady_vs_rest.md`` (``steady_vs_rest_<table>.*`` for ``--points table``).
 """
 

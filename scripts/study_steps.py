@@ -8,9 +8,9 @@ steps per period, steps and accelerated periods, from the search's log) and prin
 all, the share of the steps spent in the steady start's accelerated periods, the share of each point's
 first run (a cold start), of the cold check of its best (``RunConfig.confirm``: the one run at a
 frequency the point ran before) and of the runs between, the runs a point and share of the steps of the
-climb (its runs at coarse-grid cells, the first among them) and of the refinement, the periods a run takes (in all and
-accelerated, with percentiles), what one period of every run costs (the steps saved by a period fewer
-in every run), and a line per frequency. The numbers are the study's own: the tables it writes are
+climb (its runs at coarse-grid cells, the first among them) and of the refinement, the periods a run
+takes (in all and accelerated, with percentiles), what one period of every run costs (the steps saved
+by a period fewer in every run), and a line per frequency. The numbers are the study's own: the tables it writes are
 those of ``jaxworm study``.
 """
 
