@@ -11,8 +11,11 @@ DEFAULT_REFINE_POINTS = 8
 STARTS = ("steady", "rest")
 #: Lanes per kernel call on a CPU (:data:`jaxworm.engine.batch.DEFAULT_BATCH`).
 DEFAULT_BATCH = 32
-#: Items queued per kernel call, in lanes (:data:`jaxworm.engine.batch.QUEUE_LANES`).
-QUEUE_LANES = 8
+#: Items queued per kernel call, in lanes (:data:`jaxworm.engine.batch.QUEUE_LANES`): when a call's queue
+#: is empty its lanes that are done step on unrecorded until its slowest item ends, so a longer queue
+#: wastes less of each call, while every hand-out of a longer queue costs more
+#: (``results/benchmarks/queue.md``).
+QUEUE_LANES = 16
 #: Points per chunk of a sweep: one kernel call's queue, so that each lane works through several points
 #: and the lanes end together (with fewer points a lane, the call waits longer for its slowest lane).
 DEFAULT_CHUNK_POINTS = QUEUE_LANES * DEFAULT_BATCH
