@@ -5,11 +5,11 @@
 
 A kernel call gives its ``batch`` lanes a queue of ``QUEUE_LANES * batch`` points
 (:func:`jaxworm.engine.batch.run_items`): a lane whose point is done takes the next, and when the
-queue is empty the lanes that are done step on unrecorded until the call's slowest point ends. A
-longer queue spreads that tail over more points; it also makes every hand-out of the queue (the
-records written back, the items gathered) longer. This runs the same ``--points`` points of the full
+queue is empty the lanes that are done step on unrecorded until the call's slowest point ends; a
+longer queue spreads that tail over more points. This runs the same ``--points`` points of the full
 grid (drawn with ``--seed`` from ``results/grid9/grid9.parquet``, each the sweeps' peak search with
-its cold check, :data:`jaxworm.studies.sweeps.sweep.SWEEP_CONFIG`) in this process with each queue
+its cold check: :func:`jaxworm.engine.peak.peak_over_frequency` with
+:data:`jaxworm.studies.sweeps.sweep.SWEEP_CONFIG`) in this process with each queue
 length of ``--queues``, the variants alternating over ``--rounds`` rounds after one call each that
 compiles; it prints the median seconds of each, its simulated steps per second, the ratio to the
 first and whether every point's row is bit for bit the first variant's (it must be: every lane
@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
 import _machine as mc  # noqa: E402
 
-KEYS = ("frequency_Hz", "speed_m_per_s", "status", "n_steps", "runs", "log_frequency_Hz", "log_speed_m_per_s")
+KEYS = ("best_frequency_Hz", "speed_m_per_s", "status", "steps", "runs", "log_frequency_Hz", "log_speed_m_per_s")
 
 
 def main(argv=None) -> int:
@@ -50,23 +50,20 @@ def main(argv=None) -> int:
     import check_steady_start as css
     import numpy as np
 
-    from jaxworm.engine import batch
-    from jaxworm.engine.defaults import DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
-    from jaxworm.engine.peak import DEFAULT_GAIN_TOL, DEFAULT_TOL
+    from jaxworm.engine import batch, peak
     from jaxworm.studies.sweeps.sweep import SWEEP_CONFIG, case_designs
 
     info = mc.describe()
     cases, push, loads, _, envelopes, _, _ = css.table_points(args.table, args.points, args.seed)
     designs = case_designs(cases, envelope=envelopes)
     n = loads.size
-    grid = np.broadcast_to(np.asarray(DEFAULT_GRID_HZ, float), (n, len(DEFAULT_GRID_HZ)))
-    kw = dict(tol=DEFAULT_TOL, gain_tol=DEFAULT_GAIN_TOL, max_refine=DEFAULT_REFINE_POINTS)
     default = batch.QUEUE_LANES
 
     def call(q):
+        # the peak search of the sweeps; its batcher reads batch.QUEUE_LANES at every call
         batch.QUEUE_LANES = q
         try:
-            return batch.run_items(designs, push, loads, grid, len(DEFAULT_GRID_HZ), SWEEP_CONFIG, **kw)
+            return peak.peak_over_frequency(designs, push, loads, config=SWEEP_CONFIG)
         finally:
             batch.QUEUE_LANES = default
 
@@ -77,7 +74,7 @@ def main(argv=None) -> int:
         for q in args.queues:
             times[q].append(mc.timed(call, q)[1])
     base = args.queues[0]
-    steps = float(np.sum(results[base]["n_steps"]))
+    steps = float(np.sum(results[base]["steps"]))
     rows = []
     for q in args.queues:
         same = all(np.array_equal(results[q][k], results[base][k], equal_nan=True) for k in KEYS)

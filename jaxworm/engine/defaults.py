@@ -13,8 +13,8 @@ STARTS = ("steady", "rest")
 DEFAULT_BATCH = 32
 #: Items queued per kernel call, in lanes (:data:`jaxworm.engine.batch.QUEUE_LANES`): when a call's queue
 #: is empty its lanes that are done step on unrecorded until its slowest item ends, so a longer queue
-#: wastes less of each call, while every hand-out of a longer queue costs more
-#: (``results/benchmarks/queue.md``).
+#: wastes less of each call (``results/benchmarks/queue.md``: 16 against 8, 32 no faster than 16), and a
+#: sweep's chunk, one call, stays small enough to resume from and to share among workers.
 QUEUE_LANES = 16
 #: Points per chunk of a sweep: one kernel call's queue, so that each lane works through several points
 #: and the lanes end together (with fewer points a lane, the call waits longer for its slowest lane).
