@@ -7,7 +7,7 @@ For designs across the factor ranges, in both directions: the critical step
 system), the exact limit of that linear system (the largest h with 4 I - h^2 K~ - 2 h C~ positive
 definite, by bisection on its smallest eigenvalue), and the largest growth rate (1/s) of the one-step
 map's Jacobian over a settled drive period (:func:`jaxworm.engine.stability.growth_rates`) at 0.5,
-1.0, 1.1 and 1.25 times the critical step. Writes ``stability.csv`` and ``stability.md``.
+1.0, 1.1, 1.25 and 1.4 times the critical step. Writes ``stability.csv`` and ``stability.md``.
 """
 
 from __future__ import annotations
@@ -37,8 +37,9 @@ CASES = (
     ("stack diameter 1.5", {"stack_diameter": 1.5}, "push", 700.0, 120.0),
     ("coupler wire 0.6", {"coupler_wire_diameter": 0.6}, "push", 300.0, 135.0),
     ("housing wall 0.5", {"housing_thickness": 0.5}, "pull", 300.0, 150.0),
+    ("nut diameter 1.2", {"nut_diameter": 1.2}, "push", 700.0, 83.1),
 )
-FACTORS = (0.5, 1.0, 1.1, 1.25)
+FACTORS = (0.5, 1.0, 1.1, 1.25, 1.4)
 
 
 def exact_linear_limit(m) -> float:
@@ -83,12 +84,15 @@ def main(argv=None) -> int:
     frame.to_csv(args.out / "stability.csv", index=False, float_format="%.6g")
     lines = ["# The critical step against the exact linear limit and real runs", "",
              "Made by `python scripts/check_stability.py`. The critical step is Gershgorin's row-sum bound on "
-             "the model's stiffest linear system; the exact linear limit is where 4 I - h^2 K~ - 2 h C~ stops "
+             "the model's stiffest linear system (the stack face at (1 + eps) k_face: the stack's stiffness "
+             "follows the face load of the step before, `jaxworm.physics.model.face_lag_gain`); the exact "
+             "linear limit is where 4 I - h^2 K~ - 2 h C~ of that system stops "
              "being positive definite. Growth: the largest ln(rho) / dt of the one-step map's Jacobian over "
              "a settled drive period at the given multiple of the critical step (1/s). Equal growth at 0.5x "
              "and 1x is physical; rates of 1e4 /s and more are a numerical mode.", "",
-             "| design | dir | load N | f Hz | critical us | exact linear us | ratio | growth 0.5x | 1x | 1.1x | "
-             "1.25x |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| design | dir | load N | f Hz | critical us | exact linear us | ratio | "
+             + " | ".join(("growth " if i == 0 else "") + f"{f:g}x" for i, f in enumerate(FACTORS)) + " |",
+             "|" + "---|" * (7 + len(FACTORS))]
     for r in rows:
         g = [r[f"growth_at_{f:g}x_per_s"] for f in FACTORS]
         lines.append(f"| {r['design']} | {r['direction']} | {r['load_N']:g} | {r['frequency_Hz']:g} | "

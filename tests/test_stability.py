@@ -1,6 +1,8 @@
 """The critical step: the scheme's stability condition, exact for one degree of freedom, a bound for
 many, and a bound that holds along real runs of the nonlinear actuator (and not far inside them)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -71,19 +73,52 @@ def test_the_actuators_bound_comes_from_its_stiffest_matrices(prototype):
     assert 2e-6 < crit < 3.5e-6  # the stack-top / nut row: ~2.8e-6 s
 
 
+@pytest.mark.parametrize("direction", ["push", "pull"])
+def test_the_face_lag_gain_is_the_largest_pull_of_the_last_face_load_on_the_stack(direction):
+    # forces() takes k_se at the face load of the step before: d f_t / d(that load), at full drive and
+    # a stack extension that makes the stack's force equal to the load, is the gain the bound takes
+    import jax
+
+    m = jaxworm.derive(jaxworm.PROTOTYPE, direction)
+    gain = float(mdl.face_lag_gain(m))
+    d0, kt, w = float(m.free_stroke_m), float(m.springs_N_per_m), float(m.push)
+
+    def pull(p):
+        k = mdl.stack.polynomial_stiffness(p, m.kse_coefficients, m.blocked_force_N)
+        x = ((k - kt) * d0 - p * (1.0 + w * k / m.k_section)) / k
+        s = mdl.initial_state(m)._replace(y_t=x, y_d=x)
+        b = mdl.update_bristles(m, s, 1e-6)
+
+        def f_t(lagged):
+            return mdl.forces(m, s._replace(stack_load_N=lagged), b, load_N=0.0, drive=1.0, stroke_m=d0)[0].f_t
+
+        return float(jax.grad(f_t)(p))
+
+    pulls = np.array([pull(p) for p in np.linspace(0.0, float(m.blocked_force_N), 9)])
+    assert 0.15 < gain < 0.5
+    assert pulls.max() <= gain * (1 + 1e-9) and pulls.max() > 0.9 * gain, (pulls, gain)
+    k, _ = mdl.stiffness_matrices(m)
+    free = mdl.stiffness_matrices(dataclasses.replace(m, kse_coefficients=m.kse_coefficients.at[1:].set(0.0)))[0]
+    i, j = mdl.POSITIONS.index("y_t"), mdl.POSITIONS.index("y_d")
+    assert float(free[i, j]) == pytest.approx(-m.k_face)  # a stack of constant k_se: no lag, no gain
+    assert float(k[i, j]) == pytest.approx(-(1.0 + gain) * m.k_face)
+
+
 @pytest.mark.parametrize("factors, direction, load, freq", [
     ({}, "push", 500.0, 135.0),
     ({}, "pull", 300.0, 150.0),
     ({"nut_diameter": 1.3}, "push", 500.0, 130.0),
     ({"stack_diameter": 1.5}, "push", 700.0, 120.0),
+    # a stiff stack face at a high load: the stack's stiffness follows the face load of the step before
+    ({"nut_diameter": 1.2}, "push", 700.0, 83.1),
 ])
 def test_along_a_real_period_the_critical_step_adds_no_growth(factors, direction, load, freq):
     # growth rates (1/s) of the step Jacobian over a settled drive period: at the critical step they
-    # are the physical ones (those at half the step), and a quarter beyond it a numerical mode grows
+    # are the physical ones (those at half the step), and 1.4 times beyond it a numerical mode grows
     # within a few steps (the bound is not far inside the truth)
     m = jaxworm.derive(apply_factors(jaxworm.PROTOTYPE, factors), direction)
     crit = float(timestep.critical_time_step(m))
-    half, at, beyond = stability.growth_rates(m, load, freq, [0.5 * crit, crit, 1.25 * crit], periods=20)
+    half, at, beyond = stability.growth_rates(m, load, freq, [0.5 * crit, crit, 1.4 * crit], periods=20)
     assert at <= half + 10.0, (half, at)
     assert beyond > 1e4, beyond
 

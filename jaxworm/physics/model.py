@@ -598,13 +598,40 @@ def compose(s: State, positions, velocities, b: Bristles, stack_load_N) -> State
     return State(*positions, *velocities, *b.z, stack_load_N)
 
 
+#: Loads (fractions of the blocked force) at which :func:`face_lag_gain` looks for its largest value.
+_LAG_LOADS = tuple(i / 32 for i in range(33))
+
+
+def face_lag_gain(m: Model):
+    """The largest gain eps (-) of the stack force on the face load of the step before.
+
+    :func:`forces` takes k_se at the stack-top load of the last step (the face contact's force P), so
+    the stack's force f depends on that P: df/dP = k_se'(P) (f + k_t d0 u) / (k_se (1 + w k_se /
+    k_section)) (with x eliminated through f). In the fastest mode, the stack top against the driving
+    nut's face, P changes sign from step to step, and the lagged term then pushes the stack top like a
+    spring of eps k_face in parallel with the face: the face is as stiff as (1 + eps) k_face. Bounded
+    here with f = P (the stack top's inertia force is small beside both) and u = 1 over the fitted
+    range 0..F_b (k_se is constant outside it); a softening k_se (eps < 0) only softens the mode, so
+    the gain is at least 0."""
+    loads = jnp.asarray(_LAG_LOADS) * m.blocked_force_N
+
+    def kse(p):
+        return stack.polynomial_stiffness(p, m.kse_coefficients, m.blocked_force_N)
+
+    k = jax.vmap(kse)(loads)
+    slope = jax.vmap(jax.grad(kse))(loads)
+    gain = slope * (loads + m.springs_N_per_m * m.free_stroke_m) / (k * (1.0 + m.push * k / m.k_section))
+    return jnp.maximum(jnp.max(gain), 0.0)
+
+
 def stiffest_elements(m: Model) -> list[tuple]:
     """Every spring and damper of the model linearised at its stiffest branch: ``(k, c, g)`` with the
     stiffness (N/m or N m/rad), damping and the element's direction ``g`` over the 12 coordinates
     (:data:`POSITIONS`), so that it adds k g g^T to the stiffness matrix and c g g^T to the damping matrix.
 
     Contacts are closed and on their stiffest branch (the stack at the largest k_se(P) of its working
-    range, the thread flanks at max(k1, k2)); the LuGre interfaces stick under the largest normal load
+    range, the thread flanks at max(k1, k2), the stack face at (1 + eps) k_face, :func:`face_lag_gain`);
+    the LuGre interfaces stick under the largest normal load
     the stack can put through them (its blocked force), where a bristle is a spring sigma0 N and a damper
     (sigma1 + sigma2) N along the slip (for a sticking bristle dz/dt = v); a motor's torque-speed curve is
     a damper of its steeper slope. For :func:`stiffness_matrices` and
@@ -623,6 +650,7 @@ def stiffest_elements(m: Model) -> list[tuple]:
     k_se = jnp.max(jnp.stack([stack.polynomial_stiffness(p, m.kse_coefficients, m.blocked_force_N)
                               for p in (0.0, 0.5 * m.blocked_force_N, m.blocked_force_N)]))
     k_stack = k_se / (1.0 + w * k_se / m.k_section)
+    face = 1.0 + face_lag_gain(m)
     k_hold = 1.0 / (1.0 / m.k_hold + (1.0 - w) / m.k_section)
     k_thr = jnp.maximum(m.thread_k1, m.thread_k2)
     p = m.p_m_per_rad
@@ -639,7 +667,7 @@ def stiffest_elements(m: Model) -> list[tuple]:
     c_cpl = m.c_coupler + m.c_coupler_stop
     return [
         (k_stack, m.c_stack, g(y_t=1.0, y_A=-w, y_B=-(1.0 - w))),
-        (m.k_face, m.c_face, g(y_t=1.0, y_d=-1.0)),
+        (face * m.k_face, face * m.c_face, g(y_t=1.0, y_d=-1.0)),
         (k_hold, m.c_hold, g(y_A=w, y_B=1.0 - w, y_h=-1.0)),
         (k_thr, m.c_thread, g(y_d=1.0, y_s1=-1.0, th_d=p)),
         (k_thr, m.c_thread, g(y_h=1.0, y_s2=-1.0, th_h=p)),
