@@ -390,8 +390,8 @@ def add_direction(parser: argparse.ArgumentParser) -> None:
 
 def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=positive_float, default=None, metavar="S",
-                        help="largest integration step in seconds (default: 0.55 of the stability limit "
-                        "of the stiffest mode, about 1.7e-6 s for the prototype); a step above the "
+                        help="largest integration step in seconds (default: 0.9 of the stability limit "
+                        "of the stiffest mode, about 2.3e-6 s for the prototype); a step above the "
                         "limit is refused")
     add_start_option(parser)
     parser.add_argument("--settle", type=nonnegative_float, default=0.4, metavar="S",

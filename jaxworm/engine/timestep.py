@@ -36,10 +36,12 @@ from jaxworm.physics import stack
 
 from .scheme import SCHEME
 
-#: Fraction of the critical step used by default: 0.6 of the prototype's 2.79e-6 s is 1.67e-6 s, the
-#: step its calibration, validation and gradient checks were made at, a factor 1.7 inside the limit
-#: (the step-halving test shows the speed converged there).
-SAFETY = 0.6
+#: Fraction of the critical step used by default, the scale explicit structural-dynamics codes put on
+#: their own estimate of the critical step: 0.9 of the prototype's 2.52e-6 s is 2.27e-6 s. The bound
+#: is itself inside the true limit (the one-step map grows no error up to 1.1 times it,
+#: ``results/engine/stability.md``); the speed's error at this step against a step six times shorter
+#: is measured in ``results/engine/time_step.md``.
+SAFETY = 0.9
 #: Fewest steps in a drive period that resolve the drive: with fewer a run's status is
 #: ``step_too_large`` (the prototype's step takes 4,400 at 135 Hz; 50 are reached only above 12 kHz).
 MIN_STEPS_PER_PERIOD = 50
