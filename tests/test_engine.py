@@ -409,15 +409,15 @@ def test_the_cold_check_of_a_peak_is_reported_and_flags_a_disagreement(best, col
 @pytest.mark.slow
 def test_a_peak_on_a_state_a_start_from_rest_does_not_reach_is_flagged():
     # a 1.2 x stator at 300 N has two periodic states below ~96 Hz: from rest at 89.8 Hz it runs at
-    # ~1.69 mm/s, carried on from a run at a higher frequency at ~1.92 mm/s. The climb over (89.8, 120,
-    # 160) Hz runs 120, 160 and then 89.8 Hz, each run from where the last ended, and finds the upper
+    # ~1.69 mm/s, carried on from a run at a higher frequency at ~1.92 mm/s. The climb over (89.8, 110,
+    # 140) Hz runs 110, 140 and then 89.8 Hz, each run from where the last ended, and finds the upper
     # state; the cold check reports the run a cold start gives at 89.8 Hz instead, flagged. Beside it in
     # one batch, the prototype (whose check agrees) is what it is alone.
     from jaxworm.studies.sweeps.sweep import SWEEP_CONFIG, one_factor_cases
 
     cases = one_factor_cases("stator_diameter", [1.2, 1.0])
     designs = case_designs(cases, envelope="fixed")
-    grid, loads = (89.8, 120.0, 160.0), np.array([300.0, 500.0])
+    grid, loads = (89.8, 110.0, 140.0), np.array([300.0, 500.0])
     unchecked = peak.peak_over_frequency(designs, np.ones(2), loads, grid, dataclasses.replace(SWEEP_CONFIG,
                                          confirm=False), refine_points=0)
     checked = peak.peak_over_frequency(designs, np.ones(2), loads, grid, SWEEP_CONFIG, refine_points=0)

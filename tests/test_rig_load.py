@@ -9,6 +9,7 @@ import pytest
 from _designs import conservative
 
 from jaxworm.engine import batch, timestep
+from jaxworm.engine.observables import STATUS
 from jaxworm.engine.plans import RunConfig
 from jaxworm.engine.scheme import ACTUATOR, SCHEME, Inputs
 from jaxworm.physics import design as dsg
@@ -119,9 +120,10 @@ def test_a_free_hung_weight_falls_at_g_and_a_free_force_far_faster(direction):
 
 
 def test_constant_force_runs_are_those_of_before_and_one_batch_mixes_the_modes():
-    """hung=0 (and no hung) is the former run bit for bit; at a light load (0.5 N: 51 g, half the screw's
-    mass) the hung mass moves the steady speed by well under 1 %, at 300 N (31 kg) by a few per cent; in
-    one batch each point gets its own load model."""
+    """hung=0 (and no hung) is the former run bit for bit; at 300 N (31 kg) the hung mass moves the
+    steady speed by a few per cent; in one batch each point gets its own load model. (At a light load,
+    0.5 N, the nuts lag past the thread clearance at 150 Hz with either load model: those runs' speeds
+    are not the model's, and only that they differ is asserted.)"""
     config = RunConfig(n_measure=4)
     designs = batch.broadcast_design(PROTOTYPE, 4)
     args = (designs, np.ones(4), np.array([0.5, 0.5, 300.0, 300.0]), np.full(4, 150.0), config)
@@ -134,7 +136,7 @@ def test_constant_force_runs_are_those_of_before_and_one_batch_mixes_the_modes()
     assert np.array_equal(v[[0, 2]], plain["speed_m_per_s"][[0, 2]])  # the force points untouched by the mix
     assert np.array_equal(mixed["dt_s"], plain["dt_s"])  # the bare actuator's step for both
     assert v[1] != v[0] and v[3] != v[2]
-    assert abs(v[1] - v[0]) < 0.01 * abs(v[0])
+    assert np.all(mixed["status"][2:] == STATUS["ok"])
     assert 0.005 < abs(v[3] - v[2]) / v[2] < 0.2
     with pytest.raises(ValueError, match="hung"):
         batch.run_points(*args, hung=0.5)

@@ -43,7 +43,7 @@ from .scheme import SCHEME
 #: is measured in ``results/engine/time_step.md``.
 SAFETY = 0.9
 #: Fewest steps in a drive period that resolve the drive: with fewer a run's status is
-#: ``step_too_large`` (the prototype's step takes 4,400 at 135 Hz; 50 are reached only above 12 kHz).
+#: ``step_too_large`` (the prototype's step takes 3,300 at 135 Hz; 50 are reached only above 8 kHz).
 MIN_STEPS_PER_PERIOD = 50
 
 
