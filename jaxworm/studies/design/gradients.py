@@ -156,16 +156,36 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, config: RunCon
     return batch.run_points(designs, push, load, theta[:, -1], config, batch=batch_lanes, dt_cap_s=dt_cap_s)
 
 
+def _within_own_limits(base: Design, rows, caps, owner, push, *, to_design) -> np.ndarray:
+    """The step caps of a difference's runs, with more steps per period for a point where one of its runs
+    would pass its own critical step (a large step in the frequency or in a factor that stiffens the
+    design): N = ceil(1 / (f dt)) is raised for every run of that point to the fewest steps that keep
+    each run within its critical step, so that they still share N; other points keep their caps."""
+    crit = batch.critical_time_steps(designs_at(batch.take(base, owner), rows, to_design=to_design), push[owner])
+    freq = rows[:, -1]
+    n_now = timestep.steps_per_period(freq, caps)
+    n_safe = np.ceil(1.0 / (freq * crit * (1.0 - 1e-9)))  # the fewest steps a period within the limit
+    out = caps.copy()
+    for i in np.unique(owner):
+        mine = owner == i
+        need = np.max(n_safe[mine])
+        if need > np.max(n_now[mine]):
+            out[mine] = 1.0 / (freq[mine] * need)
+    return out
+
+
 def central_differences(base: Design, theta, push, load_N, *, to_design, rel_step=DEFAULT_REL_STEP,
                         config: RunConfig = DEFAULT_CONFIG, columns=None) -> dict:
     """Central differences of speed, mass and power density in the columns of ``theta``.
 
     Column j moves to theta_j (1 +- h_j) (an absolute step h_j where theta_j is 0); the centre run
     is included, and every run of a point takes the centre design's step bound (held at the same
-    steps per period where the frequency, the last column, moves). Returns the centre values and
-    ``d_speed``, ``d_mass``, ``d_power_density``, ``d_ok`` of shape (n, k+1) (NaN in columns not asked
-    for; ``d_ok`` is False where either side failed to run cleanly; a side outside the model leaves the
-    one-sided difference of the other, see the module docstring), ``dt_s`` (n,) and ``runs``.
+    steps per period where the frequency, the last column, moves), with more steps per period for all
+    of them where one would otherwise pass its own critical step (:func:`_within_own_limits`). Returns
+    the centre values and ``d_speed``, ``d_mass``, ``d_power_density``, ``d_ok`` of shape (n, k+1) (NaN
+    in columns not asked for; ``d_ok`` is False where either side failed to run cleanly; a side outside
+    the model leaves the one-sided difference of the other, see the module docstring), ``dt_s`` (n,)
+    and ``runs``.
     """
     theta = np.atleast_2d(np.asarray(theta, float))
     n, kk = theta.shape
@@ -188,9 +208,10 @@ def central_differences(base: Design, theta, push, load_N, *, to_design, rel_ste
                 rows.append(t)
                 caps.append(bound[i] * theta[i, -1] / t[-1])  # N = ceil(1 / (f dt_max)) stays
                 owner.append(i)
-    owner = np.array(owner)
-    res = plain_values(batch.take(base, owner), np.array(rows), pw[owner], load[owner], to_design=to_design,
-                       config=config, dt_cap_s=np.array(caps))
+    owner, rows, caps = np.array(owner), np.array(rows), np.array(caps)
+    caps = _within_own_limits(base, rows, caps, owner, pw, to_design=to_design)
+    res = plain_values(batch.take(base, owner), rows, pw[owner], load[owner], to_design=to_design,
+                       config=config, dt_cap_s=caps)
     per = 1 + 2 * len(cols)
     out = {key: np.full((n, kk), np.nan) for key in ("d_speed", "d_mass", "d_power_density")}
     out["d_ok"] = np.zeros((n, kk), bool)
