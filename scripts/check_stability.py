@@ -44,7 +44,7 @@ FACTORS = (0.5, 1.0, 1.1, 1.25, 1.4)
 
 def exact_linear_limit(m) -> float:
     """The largest h at which 4 I - h^2 K~ - 2 h C~ is positive definite (bisection to 1e-6)."""
-    k, c = (np.asarray(a) for a in mdl.stiffness_matrices(m))
+    k, c = (np.asarray(a) for a in mdl.stiffness_matrices(m, lag=True))
     mass = np.asarray(mdl.inertias(m))
     s = 1.0 / np.sqrt(np.outer(mass, mass))
     kt, ct = k * s, c * s

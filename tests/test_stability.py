@@ -63,7 +63,7 @@ def test_the_row_sums_bound_the_exact_limit_of_coupled_systems():
 
 def test_the_actuators_bound_comes_from_its_stiffest_matrices(prototype):
     m = jaxworm.derive(prototype, "push")
-    k, c = mdl.stiffness_matrices(m)
+    k, c = mdl.stiffness_matrices(m, lag=True)
     k, c = np.asarray(k), np.asarray(c)
     assert np.allclose(k, k.T) and np.allclose(c, c.T)
     assert np.linalg.eigvalsh(k).min() > -1e-9 * np.abs(k).max()  # positive semi-definite
@@ -97,11 +97,14 @@ def test_the_face_lag_gain_is_the_largest_pull_of_the_last_face_load_on_the_stac
     pulls = np.array([pull(p) for p in np.linspace(0.0, float(m.blocked_force_N), 9)])
     assert 0.15 < gain < 0.5
     assert pulls.max() <= gain * (1 + 1e-9) and pulls.max() > 0.9 * gain, (pulls, gain)
-    k, _ = mdl.stiffness_matrices(m)
-    free = mdl.stiffness_matrices(dataclasses.replace(m, kse_coefficients=m.kse_coefficients.at[1:].set(0.0)))[0]
+    k, _ = mdl.stiffness_matrices(m, lag=True)
+    physical = mdl.stiffness_matrices(m)[0]  # the actuator's own stiffness: no lag
+    free = mdl.stiffness_matrices(dataclasses.replace(m, kse_coefficients=m.kse_coefficients.at[1:].set(0.0)),
+                                  lag=True)[0]
     i, j = mdl.POSITIONS.index("y_t"), mdl.POSITIONS.index("y_d")
     assert float(free[i, j]) == pytest.approx(-m.k_face)  # a stack of constant k_se: no lag, no gain
     assert float(k[i, j]) == pytest.approx(-(1.0 + gain) * m.k_face)
+    assert float(physical[i, j]) == pytest.approx(-m.k_face)
 
 
 @pytest.mark.parametrize("factors, direction, load, freq", [

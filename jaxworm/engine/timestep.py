@@ -16,8 +16,9 @@ above it the stack does not move and any speed is an artefact), with at least
 Critical step (:func:`critical_time_step`): the scheme's stability condition on the linear system of
 the model at its stiffest (:func:`jaxworm.physics.model.stiffness_matrices`: every contact closed on
 its stiffest branch, the LuGre bristles sticking under the largest normal load, the motors' steeper
-torque-speed slope), checked row by row (:func:`jaxworm.engine.scheme.stable_step`: h^2 sum_j |K~_ij|
-+ 2 h sum_j |C~_ij| < 4 for every row of the mass-scaled matrices). The stiffness of any state is at
+torque-speed slope, the stack face stiffened by the one-step lag of the stack's k_se), checked row
+by row (:func:`jaxworm.engine.scheme.stable_step`: h^2 sum_j |K~_ij| + 2 h sum_j |C~_ij| < 4 for
+every row of the mass-scaled matrices). The stiffness of any state is at
 most the stiffest, so the condition holds along a run; the row sums make it a bound a little below
 the exact linear limit (measured in ``results/engine/stability.md``).
 """
@@ -57,7 +58,7 @@ class OutsideValidity(ValueError):
 
 def critical_time_step(m: mdl.Model):
     """Largest stable step (s) of the scheme for model ``m`` (see module docstring)."""
-    k, c = mdl.stiffness_matrices(m)
+    k, c = mdl.stiffness_matrices(m, lag=True)
     return SCHEME.stable_step(k, c, jnp.stack(mdl.inertias(m)))
 
 

@@ -624,17 +624,17 @@ def face_lag_gain(m: Model):
     return jnp.maximum(jnp.max(gain), 0.0)
 
 
-def stiffest_elements(m: Model) -> list[tuple]:
+def stiffest_elements(m: Model, *, lag: bool = False) -> list[tuple]:
     """Every spring and damper of the model linearised at its stiffest branch: ``(k, c, g)`` with the
     stiffness (N/m or N m/rad), damping and the element's direction ``g`` over the 12 coordinates
     (:data:`POSITIONS`), so that it adds k g g^T to the stiffness matrix and c g g^T to the damping matrix.
 
     Contacts are closed and on their stiffest branch (the stack at the largest k_se(P) of its working
-    range, the thread flanks at max(k1, k2), the stack face at (1 + eps) k_face, :func:`face_lag_gain`);
-    the LuGre interfaces stick under the largest normal load
+    range, the thread flanks at max(k1, k2)); the LuGre interfaces stick under the largest normal load
     the stack can put through them (its blocked force), where a bristle is a spring sigma0 N and a damper
     (sigma1 + sigma2) N along the slip (for a sticking bristle dz/dt = v); a motor's torque-speed curve is
-    a damper of its steeper slope. For :func:`stiffness_matrices` and
+    a damper of its steeper slope. With ``lag`` the stack face at (1 + eps) k_face
+    (:func:`stiffness_matrices`). For :func:`stiffness_matrices` and
     :func:`jaxworm.engine.timestep.critical_time_step`.
     """
     w = m.push
@@ -650,7 +650,7 @@ def stiffest_elements(m: Model) -> list[tuple]:
     k_se = jnp.max(jnp.stack([stack.polynomial_stiffness(p, m.kse_coefficients, m.blocked_force_N)
                               for p in (0.0, 0.5 * m.blocked_force_N, m.blocked_force_N)]))
     k_stack = k_se / (1.0 + w * k_se / m.k_section)
-    face = 1.0 + face_lag_gain(m)
+    face = 1.0 + face_lag_gain(m) if lag else 1.0
     k_hold = 1.0 / (1.0 / m.k_hold + (1.0 - w) / m.k_section)
     k_thr = jnp.maximum(m.thread_k1, m.thread_k2)
     p = m.p_m_per_rad
@@ -690,12 +690,14 @@ def stiffest_elements(m: Model) -> list[tuple]:
     ]
 
 
-def stiffness_matrices(m: Model):
+def stiffness_matrices(m: Model, *, lag: bool = False):
     """(K, C): the stiffness and damping matrices (12 x 12, over :data:`POSITIONS`) of the model at its
     stiffest (:func:`stiffest_elements`, each element adding k g g^T and c g g^T). Every element's
     stiffness and damping anywhere in a run is at most its value here, so the matrices of any state
-    are below these in the order of positive semi-definite matrices."""
-    els = stiffest_elements(m)
+    are below these in the order of positive semi-definite matrices. With ``lag`` the stack face is
+    taken at (1 + eps) k_face (:func:`face_lag_gain`): not a stiffness of the actuator but what the
+    one-step lag of k_se adds to the fastest mode of a run, for the critical step."""
+    els = stiffest_elements(m, lag=lag)
     k = sum(ki * jnp.outer(g, g) for ki, _, g in els)
     c = sum(ci * jnp.outer(g, g) for _, ci, g in els)
     return k, c
