@@ -58,28 +58,30 @@ def test_every_run_of_a_point_keeps_its_steps_per_period():
     np.testing.assert_array_equal(np.round(1.0 / (rows[:, -1] * res["dt_s"])), [n, n])
 
 
-def test_a_large_difference_step_stays_within_every_runs_own_limit():
-    # at a 12 % step the lower frequency's scaled bound, 0.9 / 0.88 of the centre's critical step, and a
+@pytest.mark.parametrize("h", [0.1, 0.12])
+def test_a_large_difference_step_stays_within_every_runs_own_limit(h):
+    # at a 10 or 12 % step the lower frequency's scaled bound, 0.9 / 0.9 or 0.9 / 0.88 of the centre's
+    # critical step (the first equal to it up to rounding), and a
     # side design with a smaller critical step than the centre's bound would pass their own limits: the
     # point then takes more steps per period, the same for every one of its runs
-    theta = np.array([[1.0] * 8 + [140.0]])
+    theta = np.array([[1.0] * 8 + [150.8]])
     base = grd.base_batch(None, 1)
-    r = grd.central_differences(base, theta, 1.0, [500.0], to_design=grd.FactorMap(), rel_step=0.12, config=CFG)
+    r = grd.central_differences(base, theta, 1.0, [500.0], to_design=grd.FactorMap(), rel_step=h, config=CFG)
     assert np.all(np.isfinite(r["d_power_density"]))
     rows = [theta[0].copy()]
     for j in range(9):
         for sgn in (1.0, -1.0):
             t = theta[0].copy()
-            t[j] *= 1.0 + sgn * 0.12
+            t[j] *= 1.0 + sgn * h
             rows.append(t)
     rows = np.array(rows)
     crit = batch.critical_time_steps(grd.designs_at(grd.base_batch(None, len(rows)), rows,
                                                     to_design=grd.FactorMap()), np.ones(len(rows)))
-    n = timestep.steps_per_period(140.0, r["dt_s"][0])
+    n = timestep.steps_per_period(150.8, r["dt_s"][0])
     dt = 1.0 / (rows[:, -1] * n)  # every run's step at the point's steps per period
     assert np.all(dt <= crit)
     centre_bound = grd.step_bounds(grd.designs_at(base, theta, to_design=grd.FactorMap()), [1.0], CFG)[0]
-    assert n >= timestep.steps_per_period(140.0, centre_bound)
+    assert n >= timestep.steps_per_period(150.8, centre_bound)
 
 
 def test_the_derivative_agrees_with_a_smaller_step():

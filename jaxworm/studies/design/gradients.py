@@ -168,9 +168,10 @@ def _within_own_limits(base: Design, rows, caps, owner, push, *, to_design) -> n
     out = caps.copy()
     for i in np.unique(owner):
         mine = owner == i
-        need = np.max(n_safe[mine])
-        if need > np.max(n_now[mine]):
-            out[mine] = 1.0 / (freq[mine] * need)
+        if np.any(caps[mine] > crit[mine] * (1.0 - 1e-9)):
+            # the caps themselves inside each limit too: a cap above it is refused even where the step
+            # it gives (1 / (f N)) is not
+            out[mine] = 1.0 / (freq[mine] * max(np.max(n_safe[mine]), np.max(n_now[mine])))
     return out
 
 
