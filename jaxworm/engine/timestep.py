@@ -18,9 +18,10 @@ the model at its stiffest (:func:`jaxworm.physics.model.stiffness_matrices`: eve
 its stiffest branch, the LuGre bristles sticking under the largest normal load, the motors' steeper
 torque-speed slope, the stack face stiffened by the one-step lag of the stack's k_se), checked row
 by row (:func:`jaxworm.engine.scheme.stable_step`: h^2 sum_j |K~_ij| + 2 h sum_j |C~_ij| < 4 for
-every row of the mass-scaled matrices). The stiffness of any state is at
-most the stiffest, so the condition holds along a run; the row sums make it a bound a little below
-the exact linear limit (measured in ``results/engine/stability.md``).
+every row of the mass-scaled matrices). The stiffness of any state is at most the stiffest (the
+lag's share bounded as :func:`jaxworm.physics.model.face_lag_gain` says), so the condition holds
+along a run; the row sums make it a bound a little below the exact linear limit (measured in
+``results/engine/stability.md``).
 """
 
 from __future__ import annotations

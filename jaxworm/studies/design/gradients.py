@@ -157,10 +157,11 @@ def plain_values(base: Design, theta, push, load_N, *, to_design, config: RunCon
 
 
 def _within_own_limits(base: Design, rows, caps, owner, push, *, to_design) -> np.ndarray:
-    """The step caps of a difference's runs, with more steps per period for a point where one of its runs
-    would pass its own critical step (a large step in the frequency or in a factor that stiffens the
-    design): N = ceil(1 / (f dt)) is raised for every run of that point to the fewest steps that keep
-    each run within its critical step, so that they still share N; other points keep their caps."""
+    """The step caps of a difference's runs, each within its own run's critical step. Where a cap of a
+    point passes its run's limit (a large step in the frequency or in a factor that stiffens the
+    design), every cap of the point becomes 1 / (f N), N = ceil(1 / (f dt)) the larger of the point's
+    own and the fewest steps that keep each of its runs within its limit: the runs still share N, and
+    where N does not change they take the same steps as before. Other points keep their caps."""
     crit = batch.critical_time_steps(designs_at(batch.take(base, owner), rows, to_design=to_design), push[owner])
     freq = rows[:, -1]
     n_now = timestep.steps_per_period(freq, caps)
@@ -181,8 +182,9 @@ def central_differences(base: Design, theta, push, load_N, *, to_design, rel_ste
 
     Column j moves to theta_j (1 +- h_j) (an absolute step h_j where theta_j is 0); the centre run
     is included, and every run of a point takes the centre design's step bound (held at the same
-    steps per period where the frequency, the last column, moves), with more steps per period for all
-    of them where one would otherwise pass its own critical step (:func:`_within_own_limits`). Returns
+    steps per period where the frequency, the last column, moves), every cap kept within its own run's
+    critical step, with more steps per period for all of a point's runs where needed
+    (:func:`_within_own_limits`). Returns
     the centre values and ``d_speed``, ``d_mass``, ``d_power_density``, ``d_ok`` of shape (n, k+1) (NaN
     in columns not asked for; ``d_ok`` is False where either side failed to run cleanly; a side outside
     the model leaves the one-sided difference of the other, see the module docstring), ``dt_s`` (n,)
