@@ -544,7 +544,9 @@ class Optimum:
     ``found`` is False when no iterate was feasible (then the optimum's values are NaN). ``verified_*``
     is the plain peak over frequency (:func:`peak` with the optimisation's ``config``: each run its
     own, another code path than the optimiser's runs at given frequencies) of the optimum design at
-    the load; NaN and None when not verified.
+    the load; NaN and None when not verified. ``converged`` says whether the best feasible iterate had
+    stopped gaining over the path's last iterations (:func:`jaxworm.studies.design.optimize.convergence`):
+    where it had not, the optimum lies further on, and more ``iterations`` reach it.
     """
 
     load_N: float
@@ -566,6 +568,8 @@ class Optimum:
     verified_frequency_Hz: float
     verified_power_density_W_per_kg: float
     verified_status: str | None
+    converged: bool  # the best iterate gained less than CONVERGED_GAIN over the last iterations
+    convergence_gain: float  # that gain, relative (inf: too short a path to tell; NaN: nothing feasible)
 
     def settings(self) -> dict:
         """The optimum as factor settings (for :func:`simulate`, :func:`peak`, :func:`gradient`)."""
@@ -591,7 +595,8 @@ def optimize(*, load_N, material: str | None = None, bounds: Mapping | None = No
     maps factors to ``(lo, hi)`` (default every continuous factor, ``DEFAULT_BOUNDS``); ``material``
     defaults to the prototype's. Cheaper than ``jaxworm optimize``: one material, 20 iterations from
     the prototype (``screen`` > 0 starts from the best of a Latin-hypercube screening of that many
-    runs), no same-budget sweep; ``verify`` re-runs the optimum with :func:`peak`.
+    runs), no same-budget sweep; ``verify`` re-runs the optimum with :func:`peak`. Twenty iterations
+    are a look, not an optimum: :attr:`Optimum.converged` says whether the path had stopped gaining.
     """
     from jaxworm.studies.design import optimize as opt
 
@@ -650,4 +655,5 @@ def optimize(*, load_N, material: str | None = None, bounds: Mapping | None = No
         path_power_density_W_per_kg=_frozen([row["power_density_W_per_kg"] for row in path]),
         path_status=_frozen([row["status"] for row in path], dtype=str),
         path_feasible=_frozen([row["feasible"] for row in path], dtype=bool),
-        verified_frequency_Hz=v_f, verified_power_density_W_per_kg=v_pd, verified_status=v_status)
+        verified_frequency_Hz=v_f, verified_power_density_W_per_kg=v_pd, verified_status=v_status,
+        converged=bool(res["convergence"]["converged"]), convergence_gain=float(res["convergence"]["gain"]))

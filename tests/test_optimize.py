@@ -57,7 +57,7 @@ def test_problem_validation():
         opt.Problem.make(BOUNDS, max_mass_kg=-1.0)
 
 
-def test_short_optimisation_improves_and_is_verified(tmp_path):
+def test_short_optimisation_improves_and_is_verified(tmp_path, capsys):
     from jaxworm.cli import main
 
     out = tmp_path / "o.json"
@@ -81,6 +81,45 @@ def test_short_optimisation_improves_and_is_verified(tmp_path):
     o = res["optimum"]
     assert o["mass_kg"] <= 0.9 + 1e-9 and np.isfinite(o["power_density_W_per_kg"])
     assert any(line.startswith("tube_material: 2A12") for line in res["reading"])
+    # four iterations cannot show that the path stopped gaining: the result and the output say so
+    conv = res["materials"]["2A12"]["convergence"]
+    assert conv == {"window": opt.CONVERGENCE_WINDOW, "gain": None, "converged": False}  # JSON has no inf
+    assert "not converged" in capsys.readouterr().out
+
+
+def _row(pd, feasible=True):
+    return {"power_density_W_per_kg": pd, "feasible": feasible}
+
+
+def test_convergence_is_the_best_iterates_gain_over_the_last_iterations():
+    rising = [_row(1.0 + 0.01 * i) for i in range(40)]
+    c = opt.convergence(rising, window=16)
+    assert c["gain"] == pytest.approx((1.39 - 1.23) / 1.23) and not c["converged"]
+    # a path that still moves about but no longer beats its best has converged
+    plateau = rising[:20] + [_row(1.19 - 0.05 * (i % 3)) for i in range(20)]
+    assert opt.convergence(plateau, window=16) == {"window": 16, "gain": 0.0, "converged": True}
+    # a small gain is converged, one above CONVERGED_GAIN is not
+    for factor, converged in ((0.5, True), (2.0, False)):
+        last = _row(1.19 * (1.0 + factor * opt.CONVERGED_GAIN))
+        assert opt.convergence(plateau + [last], window=16)["converged"] is converged
+    # infeasible iterates do not count, however good
+    assert opt.convergence(plateau + [_row(5.0, feasible=False)], window=16)["gain"] == 0.0
+    # too short a path, or none feasible before the window, cannot tell; nothing feasible at all is NaN
+    assert opt.convergence(rising[:16], window=16)["gain"] == float("inf")
+    late = [_row(1.0, feasible=False)] * 20 + [_row(1.0)] * 20
+    assert opt.convergence(late, window=30) == {"window": 30, "gain": float("inf"), "converged": False}
+    c = opt.convergence([_row(1.0, feasible=False)] * 20, window=4)
+    assert np.isnan(c["gain"]) and not c["converged"]
+    with pytest.raises(ValueError, match="window"):
+        opt.convergence(rising, window=0)
+
+
+def test_the_commands_default_iterations_are_the_optimisers():
+    from jaxworm.cli import design_cmds
+
+    assert design_cmds.OPTIMIZE_ITERATIONS == opt.DEFAULT_ITERATIONS == opt.Options().iterations
+    assert design_cmds.convergence_line({"window": 16, "gain": 0.0004, "converged": True}).startswith("converged")
+    assert "NOT converged" in design_cmds.convergence_line({"window": 16, "gain": 0.02, "converged": False})
 
 
 def test_settling_margin_and_its_jacobian():
@@ -140,7 +179,7 @@ def test_an_interrupted_optimize_resumes_from_its_finished_materials(tmp_path, m
         if problem.material == die["in"]:
             raise KeyboardInterrupt  # the run dies in this material
         row = {"iteration": 0, "stack_diameter": 1.1, "stator_diameter": 0.9, "frequency_Hz": 120.0,
-               "power_density_W_per_kg": 2.0}
+               "power_density_W_per_kg": 2.0, "feasible": True}
         return {"path": [row], "best": row, "runs": 3}
 
     def fake_verify(points, problem, **kw):
@@ -396,6 +435,14 @@ def test_stepping_from_a_saved_state_continues_exactly(synthetic):
     res = opt.optimize(synthetic, iterations=12, learning_rate=0.12, outer_every=5, x0={"stack_diameter": 1.05},
                        f0=[100.0, 100.0])
     assert _numbers(res["path"]) == _numbers(straight.path) and res["runs"] == straight.runs
+
+
+def test_optimize_reports_the_convergence_of_its_own_path(synthetic):
+    res = opt.optimize(synthetic, **SYNTHETIC_RUN)
+    assert res["convergence"] == opt.convergence(res["path"])
+    assert res["convergence"]["converged"]  # the synthetic optimum is reached within its 30 iterations
+    short = opt.optimize(synthetic, **{**SYNTHETIC_RUN, "iterations": opt.CONVERGENCE_WINDOW})
+    assert not short["convergence"]["converged"]
 
 
 def test_a_state_belongs_to_its_problem(synthetic):

@@ -45,6 +45,23 @@ GRAD_COLUMNS = ("factor", "factor_value", "load_N", "power_density_W_per_kg", "d
 
 #: The sub-commands of this module and their one-line help (``jaxworm --help`` lists them without
 #: importing what they run).
+#: ``jaxworm optimize``'s iterations by default: :data:`jaxworm.studies.design.optimize.DEFAULT_ITERATIONS`, a
+#: plain number here so that ``--help`` answers without starting jax (a test keeps the two the same).
+OPTIMIZE_ITERATIONS = 120
+#: ``jaxworm optimize --robust``'s iterations of the robust search by default (each a batch over every drawn model).
+ROBUST_OPTIMIZE_ITERATIONS = 40
+
+
+def convergence_line(conv: dict) -> str:
+    """One line on whether an optimisation had stopped gaining (:func:`jaxworm.studies.design.optimize.convergence`)."""
+    w, gain = conv["window"], conv["gain"]
+    if not math.isfinite(gain):
+        why = "no feasible iterate" if math.isnan(gain) else f"no feasible iterate before its last {w} iterations"
+        return f"not converged: {why}; run again with more --iterations"
+    said = f"the best iterate gained {100 * gain:.2f} % over the last {w} iterations"
+    return f"converged: {said}" if conv["converged"] else f"NOT converged: {said}; run again with more --iterations"
+
+
 COMMANDS = {
     "grad": "gradient of power density in the design factors",
     "optimize": "maximise power density with Adam (optax)",
@@ -106,7 +123,11 @@ def register(sub) -> None:
                    help="comma-separated factors to optimise (default: all eight continuous ones)")
     p.add_argument("--constraint", action="append", default=[], metavar="EXPR",
                    help="stall_load>=N or mass<=KG (repeatable)")
-    p.add_argument("--iterations", type=positive_int, default=40, metavar="K", help="Adam iterations (default 40)")
+    p.add_argument("--iterations", type=positive_int, default=None, metavar="K",
+                   help=f"Adam iterations, the length of its cosine-decay schedule (default {OPTIMIZE_ITERATIONS}; the "
+                   "result says whether the best iterate still gained over the last ones). With --robust, given: "
+                   f"both searches'; not given: {ROBUST_OPTIMIZE_ITERATIONS} for the robust search, "
+                   f"{OPTIMIZE_ITERATIONS} for the nominal one")
     p.add_argument("--lr", type=positive_float, default=0.15, metavar="ETA",
                    help="Adam learning rate in the sigmoid-reparametrised variables (default 0.15, cosine decay)")
     p.add_argument("--screen", type=nonnegative_int, default=128, metavar="RUNS",
@@ -302,6 +323,8 @@ def _optimize(args) -> int:
         nominal = {} if args.nominal is None else {"--nominal": args.nominal}
         with reserved({"--out": args.out, "--plot": args.plot or figure_path(args, args.out)}, inputs=nominal):
             return optimize_robust(args, problem, budgets=budgets)
+    if args.iterations is None:
+        args.iterations = OPTIMIZE_ITERATIONS
     check_budget(args, opt.optimize_budget(problem, iterations=args.iterations, screen=args.screen,
                                               sweep_factors=budgets))
     # each finished material is kept beside --out; a rerun of the same command picks them up
@@ -351,6 +374,8 @@ def _optimize_run(args, problem, budgets, partial, plot) -> int:
         jumps = ", ".join(f"{j['from_Hz']:.0f} -> {j['to_Hz']:.0f} Hz after iteration {j['after_iteration']}"
                           for j in r.get("frequency_jumps", []))
         print(f"{mat}: {r['runs']} simulated runs" + (f"; frequency rescans moved {jumps}" if jumps else ""))
+        # a material finished before the result carried its convergence: from its path
+        print("  " + convergence_line(r.get("convergence") or opt.convergence(r["path"])))
     print(f"\nplain peak-over-frequency verification at {args.load:g} N ({res['seconds']:.0f} s in all):")
     print(f"{'design':28s} {'PD W/kg':>8s} {'f* Hz':>6s} {'mass kg':>8s} {'tau s':>6s} {'settle s':>8s} "
           f"{'status':>10s}  limits (jaxworm check)")

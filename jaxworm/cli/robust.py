@@ -485,11 +485,16 @@ def optimize_robust(args, problem, *, budgets) -> int:
     from jaxworm.studies.design import optimize as opt
     from jaxworm.studies.sweeps import budget
 
+    from .design_cmds import OPTIMIZE_ITERATIONS, ROBUST_OPTIMIZE_ITERATIONS
+
     n = _samples(args)
-    cost = rb.search_budget(problem, n_models=n, iterations=args.iterations, verify=rb.VERIFY_ITERATES + 2,
+    # --iterations, where given, is both searches'; else each its own default
+    iterations = ROBUST_OPTIMIZE_ITERATIONS if args.iterations is None else args.iterations
+    nominal_iterations = OPTIMIZE_ITERATIONS if args.iterations is None else args.iterations
+    cost = rb.search_budget(problem, n_models=n, iterations=iterations, verify=rb.VERIFY_ITERATES + 2,
                             conditioning=True)
     if args.nominal is None:
-        cost = budget.combine("optimize", cost, opt.optimize_budget(problem, iterations=args.iterations,
+        cost = budget.combine("optimize", cost, opt.optimize_budget(problem, iterations=nominal_iterations,
                                                                        screen=args.screen, sweep_factors=budgets))
     cost = check_budget(args, cost)
     t = time.perf_counter()
@@ -505,7 +510,7 @@ def optimize_robust(args, problem, *, budgets) -> int:
             print(f"[nominal {row['material']}] it {row['iteration']:3d} PD {row['power_density_W_per_kg']:.4f} W/kg "
                   f"{row['status']}", flush=True)
 
-        nominal_result = opt.optimize_all(problem, iterations=args.iterations, learning_rate=args.lr,
+        nominal_result = opt.optimize_all(problem, iterations=nominal_iterations, learning_rate=args.lr,
                                           sweep_factors=budgets, seed=args.seed, screen=args.screen, log=log_nominal)
         if nominal_result["optimum"] is None:
             raise UsageError("the nominal optimisation found no buildable, steady optimum to start from")
@@ -521,7 +526,7 @@ def optimize_robust(args, problem, *, budgets) -> int:
               f"median {row['median_W_per_kg']:.4f} W/kg {'feasible' if row['feasible'] else ''} | {xs}", flush=True)
 
     res = rb.robust_optimum(problem, ensemble, nominal, quantile=args.quantile, kind=args.statistic,
-                            conditioning=args.conditioning, iterations=args.iterations, learning_rate=args.lr, log=log,
+                            conditioning=args.conditioning, iterations=iterations, learning_rate=args.lr, log=log,
                             progress=Progress(f"robust verification ({n} models)"))
     res["seconds"] = time.perf_counter() - t
     res["problem"] = opt.problem_dict(problem)

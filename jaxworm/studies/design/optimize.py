@@ -100,6 +100,16 @@ VERIFY_SETTLING = Settling(taus=6.0, max_s=1.2, flag_taus=SETTLE_TAUS)
 START_GRID_POINTS = 8
 #: A rescan moves the frequency to a grid point whose speed beats the current one by this fraction.
 RESCAN_GAIN = 0.02
+#: Iterations of :func:`optimize` by default: the length of Adam's cosine-decay schedule. The schedule
+#: has to be long enough for its last iterations, at the smallest steps, to gain nothing more; the
+#: result's ``convergence`` (:func:`convergence`) says whether they did.
+DEFAULT_ITERATIONS = 120
+#: The last iterations over which the best feasible iterate's gain is measured (two multiplier updates
+#: at the default ``outer_every``), and the relative gain below which the run counts as converged:
+#: a third of the 0.3 % to which the peak search settles a design's power density, so a run that still
+#: gains this much is still climbing by more than the verification can tell apart.
+CONVERGENCE_WINDOW = 16
+CONVERGED_GAIN = 1e-3
 
 #: What the paper (section 6) concludes for each factor, for the comparison in the report.
 PAPER_DIRECTIONS = {
@@ -251,7 +261,7 @@ def _al_term(g, lam, mu):
 class Options:
     """Settings of the optimisation loop (see :func:`optimize`); fixed for a whole run."""
 
-    iterations: int = 40  # the length of Adam's cosine-decay schedule and of optimize's loop
+    iterations: int = DEFAULT_ITERATIONS  # the length of Adam's cosine-decay schedule and of optimize's loop
     learning_rate: float = 0.15
     outer_every: int = 8  # iterations between multiplier updates (and frequency rescans)
     rescan: bool = True
@@ -461,16 +471,42 @@ def step(problem: Problem, state: State) -> State:
                                iteration=it + 1, runs=runs, best=best, path=(*s.path, row), jumps=tuple(jumps))
 
 
+def convergence(path, window: int = CONVERGENCE_WINDOW) -> dict:
+    """Whether an optimisation's path has stopped gaining: the relative gain of its best feasible iterate
+    over its last ``window`` iterations.
+
+    ``gain`` is (best of the whole path - best before the last ``window`` rows) / the latter; ``inf``
+    where no iterate before them was feasible (or the path is no longer than ``window``: too short to
+    tell), NaN where none is feasible at all. ``converged`` is ``gain <= CONVERGED_GAIN``.
+    """
+    if window < 1:
+        raise ValueError(f"the window must be >= 1 iteration, got {window}")
+
+    def best(rows):
+        pds = [r["power_density_W_per_kg"] for r in rows if r["feasible"] and np.isfinite(r["power_density_W_per_kg"])]
+        return max(pds) if pds else None
+
+    now, before = best(path), best(path[:-window]) if len(path) > window else None
+    if now is None:
+        gain = math.nan
+    elif before is None or not before > 0:
+        gain = math.inf
+    else:
+        gain = (now - before) / before
+    return {"window": int(window), "gain": float(gain), "converged": bool(gain <= CONVERGED_GAIN)}
+
+
 def result(problem: Problem, state: State) -> dict:
-    """What :func:`optimize` returns, from a state: the path, the best iterate, the counts, the settings."""
+    """What :func:`optimize` returns, from a state: the path, the best iterate, the counts, the settings,
+    and whether the path had stopped gaining (:func:`convergence`)."""
     o = state.options
     return {"problem": problem_dict(problem), "path": list(state.path), "best": state.best, "runs": state.runs,
-            "frequency_jumps": list(state.jumps),
+            "frequency_jumps": list(state.jumps), "convergence": convergence(list(state.path)),
             "iterations": o.iterations, "learning_rate": o.learning_rate, "rel_step": o.rel_step,
             "start": dict(state.start)}
 
 
-def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0.15, mu: float = 10.0,
+def optimize(problem: Problem, *, iterations: int = DEFAULT_ITERATIONS, learning_rate: float = 0.15, mu: float = 10.0,
              outer_every: int = 8, rescan: bool = True, tol: float = 1e-3, x0: Mapping[str, float] | None = None,
              f0: float | None = None,
              base: Design | None = None, rel_step: float = grd.DEFAULT_REL_STEP, screen: int = 0, seed: int = 0,
@@ -484,7 +520,9 @@ def optimize(problem: Problem, *, iterations: int = 40, learning_rate: float = 0
     ``seed``): the landscape has more than one hill, and a local method started at the prototype
     climbs the nearest. ``log`` gets every iteration's row as it is made. Returns ``path`` (one dict
     per iteration), ``best`` (the best feasible iterate or None), ``runs`` (simulated runs in all,
-    screening included), ``start`` and the problem's settings (:func:`result`).
+    screening included), ``convergence`` (whether the best iterate still gained over the last
+    iterations: a run that did stopped short of its optimum, and more ``iterations`` go further),
+    ``start`` and the problem's settings (:func:`result`).
     """
     options = Options(iterations=iterations, learning_rate=learning_rate, outer_every=outer_every, rescan=rescan,
                       tol=tol, rel_step=rel_step)
