@@ -471,3 +471,27 @@ def test_every_limit_is_a_constraint_of_the_optimiser():
     np.testing.assert_allclose(val[:-1], np.asarray(limits.margin_array(
         __import__("jaxworm").physics.factors.apply_factors(PROTOTYPE, {"nut_diameter": 1.2}))), rtol=1e-12)
     assert opt.problem_dict(p)["envelope"] == "grow" and opt.problem_dict(p)["safety_factor"] == 1.5
+
+
+@pytest.mark.parametrize("given", [None, 7])
+def test_optimize_robust_takes_each_searchs_own_iterations_unless_given(tmp_path, monkeypatch, given):
+    # the budgets are computed with the iterations each search would run, then refused (--max-steps 1)
+    from jaxworm.cli import design_cmds, main
+    from jaxworm.studies.analyses import robust as rb
+
+    seen = {}
+
+    def spy(name, fn):
+        def wrapped(*a, **k):
+            seen[name] = k["iterations"]
+            return fn(*a, **k)
+        return wrapped
+
+    monkeypatch.setattr(rb, "search_budget", spy("robust", rb.search_budget))
+    monkeypatch.setattr(opt, "optimize_budget", spy("nominal", opt.optimize_budget))
+    args = ["optimize", "--robust", "--samples", "16", "--max-steps", "1", "--out", str(tmp_path / "r.json")]
+    assert main(args + ([] if given is None else ["--iterations", str(given)])) == 2
+    want = ((design_cmds.ROBUST_OPTIMIZE_ITERATIONS, design_cmds.OPTIMIZE_ITERATIONS) if given is None
+            else (given, given))
+    assert (seen["robust"], seen["nominal"]) == want
+    assert not (tmp_path / "r.json").exists()
