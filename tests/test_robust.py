@@ -415,3 +415,46 @@ def test_the_robust_optimum_is_verified_beside_the_nominal_one_on_the_same_model
     # what jaxworm robust reads back as an optimum
     assert rb.candidate_from_optimum({"optimum": res["optimum"]}).factor_dict == {
         k: v for k, v in res["optimum"]["factors"].items() if v != 1.0}
+
+
+def _slippery_model():
+    """The prototype with a lower thread friction (a drawn model's): a lead factor the prototype's
+    thread locks with (1.55) does not lock in it."""
+    import dataclasses
+
+    return dataclasses.replace(PROTOTYPE, thread_friction=0.06)
+
+
+def test_scenario_margins_are_each_limits_smallest_over_the_models():
+    from jaxworm.physics import limits
+    from jaxworm.studies.design import optimize as opt
+
+    models = [*rb.Ensemble.draw(4, seed=0, placements=True).models, _slippery_model()]
+    p = opt.Problem.make({"thread_lead": (0.6, 1.6), "stack_diameter": (0.9, 1.3)}, load_N=500.0, config=TINY,
+                         settle_taus=0.0)
+    x = np.array([1.55, 1.1])
+    val, jac = opt.scenario_margins(rb.model_bases(models), p, x)
+    each = [opt.limit_margins(m, p, x) for m in models]
+    vals = np.stack([e[0] for e in each])
+    np.testing.assert_allclose(val, vals.min(axis=0), rtol=1e-12)
+    worst = vals.argmin(axis=0)
+    np.testing.assert_allclose(jac, np.stack([each[w][1][j] for j, w in enumerate(worst)]), rtol=1e-12, atol=1e-15)
+    lock = limits.NAMES.index("self_locking")
+    assert opt.limit_margins(PROTOTYPE, p, x)[0][lock] > 0 > val[lock] and worst[lock] == len(models) - 1
+
+
+def test_a_robust_search_takes_the_limits_in_every_drawn_model():
+    """An iterate that the nominal model can build but a drawn one cannot is no feasible iterate."""
+    from jaxworm.studies.design import optimize as opt
+
+    p = opt.Problem.make({"thread_lead": (0.6, 1.6), "stack_length": (0.6, 1.8)}, load_N=500.0, config=TINY,
+                         settle_taus=0.0)
+    models = [PROTOTYPE, _slippery_model()]
+    objective = rb.power_density_objective(np.ones(2))
+    res = rb.search(p, models, objective, {"thread_lead": 1.55}, iterations=1, rescan=False, grid_Hz=GRID)
+    row = res["path"][0]
+    assert row["min_margin"] < 0 and not row["feasible"] and res["best"] is None
+    # the same start is feasible where every model locks the thread
+    res = rb.search(p, [PROTOTYPE, PROTOTYPE], objective, {"thread_lead": 1.55}, iterations=1, rescan=False,
+                    grid_Hz=GRID)
+    assert res["path"][0]["min_margin"] > 0

@@ -53,6 +53,7 @@ import numpy as np
 from jaxworm.engine.defaults import DEFAULT_CHUNK_POINTS, DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
 from jaxworm.engine.observables import STATUS, usable_status
 from jaxworm.physics import factors as fct
+from jaxworm.physics import limits
 from jaxworm.physics.design import Design
 
 from . import uncertainty as unc
@@ -627,8 +628,18 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
            base: Design | None = None, log: Callable[[dict], None] | None = None) -> dict:
     """Maximise ``objective`` over the continuous factors of ``problem`` (an
     :class:`jaxworm.studies.design.optimize.Problem`: bounds, load, material, run settings, settling constraint,
-    envelope) and one drive frequency per model, from ``x0``, with every limit of the design on ``base``
-    (the nominal model, the prototype by default) as a constraint.
+    envelope) and one drive frequency per model, from ``x0``, with every limit of the design as a
+    constraint in ``base`` (the nominal model, the prototype by default) and in every one of ``models``.
+
+    The model's own limits (kind ``model`` of :mod:`jaxworm.physics.limits`: where its laws hold, such as a
+    thread that locks) in every drawn model, not in the nominal one alone: a design outside a drawn
+    model's range (a lead that no longer locks under that model's drawn lead and friction) gives that
+    model no speed (:func:`evaluate`: ``infeasible``), and a statistic over the models sees a zero with
+    no slope to climb out of it; taken as constraints, those margins give the slope. It is the
+    scenario approach to a chance constraint (Calafiore and Campi, IEEE Trans. Autom. Control 51, 2006):
+    a design that holds in every one of N drawn models holds, with a confidence set by N, in all but a
+    small share of the models the draws stand for. The fits and strengths are the nominal model's: the
+    drawn dimensions say how well the prototype is known, not what a new design would be built to.
 
     Adam (optax) on the sigmoid-bounded variables, the augmented Lagrangian of
     :mod:`jaxworm.studies.design.optimize` for the limits and the objective's own constraints (multipliers
@@ -676,7 +687,16 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
     z = np.concatenate([_logit((x_start - lo) / (hi - lo)), _logit((np.log(f_start) - flo) / (fhi - flo))])
     tx = opt.adam(learning_rate, iterations)
     adam = tx.init(jax.numpy.asarray(z))
-    n_phys = opt.limit_margins(nominal, p, x_start)[0].size
+    in_models = np.array([lim.kind == "model" for lim in limits.LIMITS] + [False])  # the settling margin last
+
+    def margins(x):
+        """The nominal model's margins, the model's own limits at their smallest over every drawn model."""
+        m0, j0 = opt.limit_margins(nominal, p, x)
+        m1, j1 = opt.scenario_margins(bases, p, x)
+        take = in_models & (m1 < m0)
+        return np.where(take, m1, m0), np.where(take[:, None], j1, j0)
+
+    n_phys = margins(x_start)[0].size
     lam_phys = np.zeros(n_phys)
     lam_user: np.ndarray | None = None
     path, feasible = [], []
@@ -702,7 +722,7 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
             obj += float(pen)
             grad_x = grad_x + t * np.asarray(dg_x, float)
             grad_f = grad_f + t * np.asarray(dg_f, float)
-        marg, jac = opt.limit_margins(nominal, p, x)
+        marg, jac = margins(x)
         pen, t = opt.penalty(-marg, lam_phys, mu)
         obj += float(np.sum(pen))
         grad_x = grad_x - t @ jac

@@ -719,6 +719,19 @@ def limit_margins(base: Design, problem: Problem, x) -> tuple[np.ndarray, np.nda
     return _margins(base, problem, x)
 
 
+def scenario_margins(bases: Design, problem: Problem, x) -> tuple[np.ndarray, np.ndarray]:
+    """Every limit's smallest margin over a batch of models ``bases`` (leaves of shape (M,)) at factors
+    ``x``, with its Jacobian in x (the row of the model where each is smallest): the limits of
+    :func:`limit_margins` taken in every model at once, one compiled call."""
+    fn = _margins_fn(problem.names, problem.envelope)
+    val, jac = jax.vmap(fn, in_axes=(0, None, None, None, None))(
+        bases, jnp.asarray(x, float), direction_weight(problem.direction), _taus_per_s(problem), _limit_load(problem))
+    val, jac = np.asarray(val), np.asarray(jac)
+    worst = np.argmin(val, axis=0)
+    cols = np.arange(val.shape[1])
+    return val[worst, cols], jac[worst, cols]
+
+
 def penalty(g, lam, mu):
     """The augmented-Lagrangian penalty of g <= 0 at multiplier ``lam`` and penalty ``mu``, and its
     derivative in g (the optimiser's)."""
