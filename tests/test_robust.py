@@ -444,17 +444,41 @@ def test_scenario_margins_are_each_limits_smallest_over_the_models():
 
 
 def test_a_robust_search_takes_the_limits_in_every_drawn_model():
-    """An iterate that the nominal model can build but a drawn one cannot is no feasible iterate."""
+    """A start that the nominal model can build but a drawn one cannot is moved inside the limits of
+    both before the search runs; a start inside them is kept."""
+    from jaxworm.physics import limits
     from jaxworm.studies.design import optimize as opt
 
     p = opt.Problem.make({"thread_lead": (0.6, 1.6), "stack_length": (0.6, 1.8)}, load_N=500.0, config=TINY,
                          settle_taus=0.0)
-    models = [PROTOTYPE, _slippery_model()]
     objective = rb.power_density_objective(np.ones(2))
-    res = rb.search(p, models, objective, {"thread_lead": 1.55}, iterations=1, rescan=False, grid_Hz=GRID)
-    row = res["path"][0]
-    assert row["min_margin"] < 0 and not row["feasible"] and res["best"] is None
-    # the same start is feasible where every model locks the thread
+    lock = limits.NAMES.index("self_locking")
+    x = np.array([1.55, 1.0])
+    assert opt.limit_margins(_slippery_model(), p, x)[0][lock] < 0 < opt.limit_margins(PROTOTYPE, p, x)[0][lock]
+    res = rb.search(p, [PROTOTYPE, _slippery_model()], objective, {"thread_lead": 1.55}, iterations=1, rescan=False,
+                    grid_Hz=GRID)
+    start = res["start"]
+    assert start["moved"] and start["given"] == {"thread_lead": 1.55, "stack_length": 1.0}
+    x_start = np.array([start["thread_lead"], start["stack_length"]])
+    margin = opt.limit_margins(_slippery_model(), p, x_start)[0][lock]
+    assert margin == pytest.approx(rb.START_MARGIN, abs=1e-6)  # the nearest design: on the margin, not past it
+    assert start["stack_length"] == pytest.approx(1.0, abs=1e-6)  # the lead alone decides the locking
+    assert res["path"][0]["min_margin"] > 0 and res["path"][0]["feasible"]
+    # the same start is kept where every model locks the thread
     res = rb.search(p, [PROTOTYPE, PROTOTYPE], objective, {"thread_lead": 1.55}, iterations=1, rescan=False,
                     grid_Hz=GRID)
-    assert res["path"][0]["min_margin"] > 0
+    assert not res["start"]["moved"] and res["start"]["thread_lead"] == 1.55
+
+
+def test_within_limits_is_the_nearest_design_that_keeps_them():
+    # one limit, the unit disc's outside: 1 - |x|^2 >= margin
+    def margins(x):
+        return np.array([1.0 - x @ x]), -2.0 * x[None, :]
+
+    lo, hi = np.full(2, -2.0), np.full(2, 2.0)
+    x = rb.within_limits(margins, np.array([0.9, 0.6]), lo, hi, margin=0.1)
+    np.testing.assert_allclose(x, np.array([0.9, 0.6]) * np.sqrt(0.9) / np.hypot(0.9, 0.6), rtol=1e-6)
+    np.testing.assert_array_equal(rb.within_limits(margins, np.array([0.1, 0.2]), lo, hi, margin=0.1), [0.1, 0.2])
+    # a limit no design in the box keeps: the start as given
+    np.testing.assert_array_equal(rb.within_limits(lambda x: (np.array([-1.0 - x @ x]), -2.0 * x[None, :]),
+                                                   np.array([0.3, 0.3]), lo, hi), [0.3, 0.3])

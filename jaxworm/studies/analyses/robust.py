@@ -647,9 +647,13 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
     current design and its frequency moved where that is :data:`RESCAN_GAIN` faster). Each iteration's
     derivatives are central differences of the steady runs (:func:`jaxworm.studies.design.gradients.sensitivities`),
     every (design +- h, model) run in one batch. The frequencies start at each model's peak at ``x0``.
+    A start that breaks a limit (a nominal optimum on the edge of a limit that some drawn model
+    crosses) is first moved to the nearest design that keeps every limit (:func:`within_limits`: the
+    margins alone, no run): from outside, the penalty's pull on a factor near its bound moves it by
+    little per step through the bounds' sigmoid, and the statistic sees zeros with no slope.
     Returns ``best`` (the feasible iterate of the largest value: every limit and constraint within
-    ``tol``), ``feasible`` (every feasible iterate, best first), ``path``,
-    ``runs`` and ``steps``.
+    ``tol``), ``feasible`` (every feasible iterate, best first), ``path``, ``runs``, ``steps`` and
+    ``start`` (the factors given, the ones the search started from, whether it ``moved``).
     """
     import jax
 
@@ -679,14 +683,6 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
         res = peak_over_frequency(designs, push, np.full(n_m, p.load_N), grid, p.config)
         return res
 
-    x_start = np.clip(np.array([float(x0.get(n, 1.0)) for n in names]), lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
-    pk = peaks(x_start)
-    runs += int(np.sum(pk["runs"]))
-    steps += int(np.sum(pk["steps"]))
-    f_start = np.where(np.isfinite(pk["best_frequency_Hz"]), pk["best_frequency_Hz"], math.sqrt(math.exp(flo + fhi)))
-    z = np.concatenate([_logit((x_start - lo) / (hi - lo)), _logit((np.log(f_start) - flo) / (fhi - flo))])
-    tx = opt.adam(learning_rate, iterations)
-    adam = tx.init(jax.numpy.asarray(z))
     in_models = np.array([lim.kind == "model" for lim in limits.LIMITS] + [False])  # the settling margin last
 
     def margins(x):
@@ -696,6 +692,17 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
         take = in_models & (m1 < m0)
         return np.where(take, m1, m0), np.where(take[:, None], j1, j0)
 
+    x_given = np.clip(np.array([float(x0.get(n, 1.0)) for n in names]), lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
+    x_start = within_limits(margins, x_given, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
+    start = {"given": {n: float(v) for n, v in zip(names, x_given)}, "moved": bool(np.any(x_start != x_given)),
+             **{n: float(v) for n, v in zip(names, x_start)}}
+    pk = peaks(x_start)
+    runs += int(np.sum(pk["runs"]))
+    steps += int(np.sum(pk["steps"]))
+    f_start = np.where(np.isfinite(pk["best_frequency_Hz"]), pk["best_frequency_Hz"], math.sqrt(math.exp(flo + fhi)))
+    z = np.concatenate([_logit((x_start - lo) / (hi - lo)), _logit((np.log(f_start) - flo) / (fhi - flo))])
+    tx = opt.adam(learning_rate, iterations)
+    adam = tx.init(jax.numpy.asarray(z))
     n_phys = margins(x_start)[0].size
     lam_phys = np.zeros(n_phys)
     lam_user: np.ndarray | None = None
@@ -754,7 +761,37 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
                 z[k:][move] = _logit((np.log(pk["best_frequency_Hz"][move]) - flo) / (fhi - flo))
     feasible.sort(key=lambda row: -row["value"])
     return {"best": feasible[0] if feasible else None, "feasible": feasible, "path": path, "runs": runs,
-            "steps": steps, "names": list(names)}
+            "steps": steps, "names": list(names), "start": start}
+
+
+#: The margin every limit keeps at a start moved inside the limits (:func:`within_limits`): margins are
+#: relative to each limit's allowed value, so 1 % is just inside, by more than the feasibility test's
+#: rounding and the first steps' moves.
+START_MARGIN = 0.01
+
+
+def within_limits(margins: Callable, x0, lo, hi, *, margin: float = START_MARGIN):
+    """``x0`` where every margin of ``margins(x) -> (values, Jacobian)`` is at least ``margin`` there; else
+    the design nearest ``x0`` (in units of the box ``[lo, hi]``) whose margins are: SLSQP (SciPy) on
+    the margins and their Jacobian, which cost no simulation. Where that fails, ``x0``."""
+    from scipy.optimize import minimize
+
+    x0 = np.asarray(x0, float)
+    if np.all(margins(x0)[0] >= margin):
+        return x0
+    width = np.asarray(hi, float) - np.asarray(lo, float)
+
+    def cons(u):
+        return margins(x0 + u * width)[0] - margin
+
+    def cons_jac(u):
+        return margins(x0 + u * width)[1] * width[None, :]
+
+    res = minimize(lambda u: 0.5 * float(u @ u), np.zeros_like(x0), jac=lambda u: u, method="SLSQP",
+                   bounds=list(zip((lo - x0) / width, (hi - x0) / width)),
+                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}], options={"maxiter": 200})
+    x = np.clip(x0 + res.x * width, lo, hi)
+    return x if np.all(margins(x)[0] > 0.0) else x0
 
 
 def model_runs(problem, bases: Design, x, frequencies_Hz, *, rel_step: float | None = None) -> dict:
