@@ -482,3 +482,20 @@ def test_within_limits_is_the_nearest_design_that_keeps_them():
     # a limit no design in the box keeps: the start as given
     np.testing.assert_array_equal(rb.within_limits(lambda x: (np.array([-1.0 - x @ x]), -2.0 * x[None, :]),
                                                    np.array([0.3, 0.3]), lo, hi), [0.3, 0.3])
+
+
+def test_a_robust_search_keeps_its_iterates_inside_the_limits():
+    """Steps that an objective pulls past a drawn model's limit are projected back inside it."""
+    from jaxworm.studies.design import optimize as opt
+
+    p = opt.Problem.make({"thread_lead": (0.6, 1.6), "stack_length": (0.6, 1.8)}, load_N=500.0, config=TINY,
+                         settle_taus=0.0)
+
+    def longer_lead(r, x):  # rises with the lead, whatever the runs say
+        return float(x[0]), np.array([1.0, 0.0]), np.zeros(2), [], {}
+
+    res = rb.search(p, [PROTOTYPE, _slippery_model()], rb.Objective(longer_lead), {"thread_lead": 1.3},
+                    iterations=4, rescan=False, grid_Hz=GRID, learning_rate=0.5)
+    leads = [row["thread_lead"] for row in res["path"]]
+    assert leads[-1] > leads[0]  # the objective moved it up to the limit ...
+    assert all(row["min_margin"] > 0 and row["feasible"] for row in res["path"])  # ... and no further

@@ -648,9 +648,10 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
     derivatives are central differences of the steady runs (:func:`jaxworm.studies.design.gradients.sensitivities`),
     every (design +- h, model) run in one batch. The frequencies start at each model's peak at ``x0``.
     A start that breaks a limit (a nominal optimum on the edge of a limit that some drawn model
-    crosses) is first moved to the nearest design that keeps every limit (:func:`within_limits`: the
-    margins alone, no run): from outside, the penalty's pull on a factor near its bound moves it by
-    little per step through the bounds' sigmoid, and the statistic sees zeros with no slope.
+    crosses), and every step that leaves one, is moved to the nearest design that keeps every limit by
+    :data:`START_MARGIN` (:func:`within_limits`: the margins alone, no run), a projected gradient step:
+    from outside, the penalty's pull on a factor near its bound moves it by little per step through
+    the bounds' sigmoid, and the statistic sees zeros with no slope.
     Returns ``best`` (the feasible iterate of the largest value: every limit and constraint within
     ``tol``), ``feasible`` (every feasible iterate, best first), ``path``, ``runs``, ``steps`` and
     ``start`` (the factors given, the ones the search started from, whether it ``moved``).
@@ -692,8 +693,9 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
         take = in_models & (m1 < m0)
         return np.where(take, m1, m0), np.where(take[:, None], j1, j0)
 
-    x_given = np.clip(np.array([float(x0.get(n, 1.0)) for n in names]), lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
-    x_start = within_limits(margins, x_given, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
+    inner_lo, inner_hi = lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo)  # where the bounds' sigmoid can reach
+    x_given = np.clip(np.array([float(x0.get(n, 1.0)) for n in names]), inner_lo, inner_hi)
+    x_start = within_limits(margins, x_given, inner_lo, inner_hi)
     start = {"given": {n: float(v) for n, v in zip(names, x_given)}, "moved": bool(np.any(x_start != x_given)),
              **{n: float(v) for n, v in zip(names, x_start)}}
     pk = peaks(x_start)
@@ -748,6 +750,11 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
             grad_z = np.zeros_like(grad_z)
         upd, adam = tx.update(jax.numpy.asarray(grad_z), adam, jax.numpy.asarray(z))
         z = np.array(z + np.asarray(upd))
+        # a step that leaves the limits is projected back to the nearest design inside them
+        x_step = lo + (hi - lo) * _sigmoid(z[:k])
+        x_in = within_limits(margins, x_step, inner_lo, inner_hi)
+        if np.any(x_in != x_step):
+            z[:k] = _logit((x_in - lo) / (hi - lo))
         if (it + 1) % outer_every == 0:
             lam_user = np.maximum(0.0, lam_user + mu * np.array([g for _, g, _, _ in cons]))
             lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
