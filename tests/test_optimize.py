@@ -120,6 +120,9 @@ def test_the_commands_default_iterations_are_the_optimisers():
     assert design_cmds.OPTIMIZE_ITERATIONS == opt.DEFAULT_ITERATIONS == opt.Options().iterations
     assert design_cmds.convergence_line({"window": 16, "gain": 0.0004, "converged": True}).startswith("converged")
     assert "NOT converged" in design_cmds.convergence_line({"window": 16, "gain": 0.02, "converged": False})
+    for gain in (float("inf"), None):  # None: read back from a result's JSON
+        assert design_cmds.convergence_line({"window": 16, "gain": gain, "converged": False}).startswith(
+            "not converged: no feasible iterate before")
 
 
 def test_settling_margin_and_its_jacobian():

@@ -43,8 +43,6 @@ GRAD_COLUMNS = ("factor", "factor_value", "load_N", "power_density_W_per_kg", "d
                 "finite_difference", "rel_diff")
 
 
-#: The sub-commands of this module and their one-line help (``jaxworm --help`` lists them without
-#: importing what they run).
 #: ``jaxworm optimize``'s iterations by default: :data:`jaxworm.studies.design.optimize.DEFAULT_ITERATIONS`, a
 #: plain number here so that ``--help`` answers without starting jax (a test keeps the two the same).
 OPTIMIZE_ITERATIONS = 120
@@ -55,13 +53,16 @@ ROBUST_OPTIMIZE_ITERATIONS = 40
 def convergence_line(conv: dict) -> str:
     """One line on whether an optimisation had stopped gaining (:func:`jaxworm.studies.design.optimize.convergence`)."""
     w, gain = conv["window"], conv["gain"]
-    if not math.isfinite(gain):
-        why = "no feasible iterate" if math.isnan(gain) else f"no feasible iterate before its last {w} iterations"
+    if gain is None or not math.isfinite(gain):  # None: a gain read back from JSON, which has no inf or NaN
+        why = ("no feasible iterate" if gain is not None and math.isnan(gain)
+               else f"no feasible iterate before its last {w} iterations")
         return f"not converged: {why}; run again with more --iterations"
     said = f"the best iterate gained {100 * gain:.2f} % over the last {w} iterations"
     return f"converged: {said}" if conv["converged"] else f"NOT converged: {said}; run again with more --iterations"
 
 
+#: The sub-commands of this module and their one-line help (``jaxworm --help`` lists them without
+#: importing what they run).
 COMMANDS = {
     "grad": "gradient of power density in the design factors",
     "optimize": "maximise power density with Adam (optax)",

@@ -629,7 +629,8 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
     """Maximise ``objective`` over the continuous factors of ``problem`` (an
     :class:`jaxworm.studies.design.optimize.Problem`: bounds, load, material, run settings, settling constraint,
     envelope) and one drive frequency per model, from ``x0``, with every limit of the design as a
-    constraint in ``base`` (the nominal model, the prototype by default) and in every one of ``models``.
+    constraint in ``base`` (the nominal model, the prototype by default), and the model's own limits in
+    every one of ``models`` too.
 
     The model's own limits (kind ``model`` of :mod:`jaxworm.physics.limits`: where its laws hold, such as a
     thread that locks) in every drawn model, not in the nominal one alone: a design outside a drawn
@@ -771,9 +772,9 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
             "steps": steps, "names": list(names), "start": start}
 
 
-#: The margin every limit keeps at a start moved inside the limits (:func:`within_limits`): margins are
-#: relative to each limit's allowed value, so 1 % is just inside, by more than the feasibility test's
-#: rounding and the first steps' moves.
+#: The margin every limit keeps where a search's start or step is moved inside the limits
+#: (:func:`within_limits`): margins are relative to each limit's allowed value, so 1 % is just inside,
+#: by more than the feasibility test's rounding.
 START_MARGIN = 0.01
 
 
