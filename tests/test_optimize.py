@@ -115,9 +115,9 @@ def test_convergence_is_the_best_iterates_gain_over_the_last_iterations():
 
 
 def test_the_commands_default_iterations_are_the_optimisers():
-    from jaxworm.cli import design_cmds
+    from jaxworm.cli import _common, design_cmds
 
-    assert design_cmds.OPTIMIZE_ITERATIONS == opt.DEFAULT_ITERATIONS == opt.Options().iterations
+    assert _common.OPTIMIZE_ITERATIONS == opt.DEFAULT_ITERATIONS == opt.Options().iterations
     assert design_cmds.convergence_line({"window": 16, "gain": 0.0004, "converged": True}).startswith("converged")
     assert "NOT converged" in design_cmds.convergence_line({"window": 16, "gain": 0.02, "converged": False})
     for gain in (float("inf"), None):  # None: read back from a result's JSON
@@ -479,7 +479,7 @@ def test_every_limit_is_a_constraint_of_the_optimiser():
 @pytest.mark.parametrize("given", [None, 7])
 def test_optimize_robust_takes_each_searchs_own_iterations_unless_given(tmp_path, monkeypatch, given):
     # the budgets are computed with the iterations each search would run, then refused (--max-steps 1)
-    from jaxworm.cli import design_cmds, main
+    from jaxworm.cli import _common, main
     from jaxworm.studies.analyses import robust as rb
 
     seen = {}
@@ -494,7 +494,7 @@ def test_optimize_robust_takes_each_searchs_own_iterations_unless_given(tmp_path
     monkeypatch.setattr(opt, "optimize_budget", spy("nominal", opt.optimize_budget))
     args = ["optimize", "--robust", "--samples", "16", "--max-steps", "1", "--out", str(tmp_path / "r.json")]
     assert main(args + ([] if given is None else ["--iterations", str(given)])) == 2
-    want = ((design_cmds.ROBUST_OPTIMIZE_ITERATIONS, design_cmds.OPTIMIZE_ITERATIONS) if given is None
+    want = ((_common.ROBUST_OPTIMIZE_ITERATIONS, _common.OPTIMIZE_ITERATIONS) if given is None
             else (given, given))
     assert (seen["robust"], seen["nominal"]) == want
     assert not (tmp_path / "r.json").exists()

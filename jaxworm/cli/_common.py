@@ -13,6 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+#: ``jaxworm optimize``'s iterations by default: :data:`jaxworm.studies.design.optimize.DEFAULT_ITERATIONS`, a
+#: plain number here so that ``--help`` answers without starting jax (a test keeps the two the same).
+OPTIMIZE_ITERATIONS = 120
+#: ``jaxworm optimize --robust``'s iterations of the robust search by default (each a batch over every drawn model).
+ROBUST_OPTIMIZE_ITERATIONS = 40
+
 
 class UsageError(Exception):
     """A mistake in the command line, reported as one line and exit status 2."""

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ._common import (
+    OPTIMIZE_ITERATIONS,
+    ROBUST_OPTIMIZE_ITERATIONS,
     Progress,
     UsageError,
     add_budget_options,
@@ -41,13 +43,6 @@ from ._common import (
 
 GRAD_COLUMNS = ("factor", "factor_value", "load_N", "power_density_W_per_kg", "d_power_density_d_factor",
                 "finite_difference", "rel_diff")
-
-
-#: ``jaxworm optimize``'s iterations by default: :data:`jaxworm.studies.design.optimize.DEFAULT_ITERATIONS`, a
-#: plain number here so that ``--help`` answers without starting jax (a test keeps the two the same).
-OPTIMIZE_ITERATIONS = 120
-#: ``jaxworm optimize --robust``'s iterations of the robust search by default (each a batch over every drawn model).
-ROBUST_OPTIMIZE_ITERATIONS = 40
 
 
 def convergence_line(conv: dict) -> str:

@@ -485,7 +485,7 @@ def optimize_robust(args, problem, *, budgets) -> int:
     from jaxworm.studies.design import optimize as opt
     from jaxworm.studies.sweeps import budget
 
-    from .design_cmds import OPTIMIZE_ITERATIONS, ROBUST_OPTIMIZE_ITERATIONS
+    from ._common import OPTIMIZE_ITERATIONS, ROBUST_OPTIMIZE_ITERATIONS
 
     n = _samples(args)
     # --iterations, where given, is both searches'; else each its own default
