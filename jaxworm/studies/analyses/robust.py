@@ -685,7 +685,7 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
         res = peak_over_frequency(designs, push, np.full(n_m, p.load_N), grid, p.config)
         return res
 
-    in_models = np.array([lim.kind == "model" for lim in limits.LIMITS] + [False])  # the settling margin last
+    in_models = np.array([n in limits.MODEL_LIMITS for n in limits.NAMES] + [False])  # the settling margin last
 
     def margins(x):
         """The nominal model's margins, the model's own limits at their smallest over every drawn model."""
