@@ -441,3 +441,25 @@ def test_the_kernel_batch_does_not_follow_the_workers():
     one, four = sw._Layout.of(plan, 1), sw._Layout.of(plan, 4)
     assert (one.n_chunks, four.n_chunks) == (1, 4)
     assert one.batch == four.batch
+
+
+def test_a_batch_of_cases_is_each_cases_own_design_bit_for_bit():
+    # case_designs builds the batch at once (the envelope of every growing case in one go); each design
+    # must be exactly apply_factors' for its case, whatever its factors, material and envelope
+    from jaxworm.physics import factors as fct
+
+    rng = np.random.default_rng(3)
+    cases = [sw.Case.of({}), sw.Case.of({}, "2A12"), sw.Case.of({"stack_length": 1.3})]
+    for _ in range(40):
+        names = rng.choice(fct.CONTINUOUS_FACTORS, size=rng.integers(1, 5), replace=False)
+        factors = {str(k): float(rng.uniform(0.5, 2.0)) for k in names}
+        material = [None, *fct.MATERIAL_NAMES][rng.integers(0, len(fct.MATERIAL_NAMES) + 1)]
+        cases.append(sw.Case.of(factors, material))
+    envelopes = [("grow", "fixed")[i % 2] for i in range(len(cases))]
+    batch = sw.case_designs(cases, envelope=envelopes)
+    for i, (case, env) in enumerate(zip(cases, envelopes, strict=True)):
+        own = fct.apply_factors(PROTOTYPE, dict(case.factors), case.material, env)
+        for f in dataclasses.fields(own):
+            assert np.asarray(getattr(batch, f.name))[i] == float(getattr(own, f.name)), (i, f.name)
+    with pytest.raises(ValueError, match="envelope"):
+        sw.case_designs(cases[:1], envelope="shrink")

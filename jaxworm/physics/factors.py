@@ -290,6 +290,17 @@ def apply_factors(design: Design, factors: Mapping[str, float] | None = None, ma
     continuous factors; no range checks here (see :func:`check_factors` and :func:`feasible`).
     """
     check_envelope(envelope)
+    changes, scaled = factor_changes(design, factors, material)
+    if not changes:
+        return design
+    out = design.replace(**changes)
+    return geometry.grow_envelope(design, out) if envelope == "grow" and scaled else out
+
+
+def factor_changes(design: Design, factors: Mapping[str, float] | None = None,
+                   material: str | None = None) -> tuple[dict, bool]:
+    """The fields :func:`apply_factors` sets before the envelope follows, ``{field: value}``, and whether
+    any continuous factor scaled a part (only then does a ``grow`` envelope move)."""
     factors, material = _split(factors, material)
     scale: dict[str, object] = {}
     for name, xi in factors.items():
@@ -299,10 +310,7 @@ def apply_factors(design: Design, factors: Mapping[str, float] | None = None, ma
     changes = {field: getattr(design, field) * s for field, s in scale.items()}
     if material is not None:
         changes.update(_material_fields(material))
-    if not changes:
-        return design
-    out = design.replace(**changes)
-    return geometry.grow_envelope(design, out) if envelope == "grow" and scale else out
+    return changes, bool(scale)
 
 
 def _limit_message(name: str, value, allowed) -> str:

@@ -61,7 +61,7 @@ from jaxworm.engine.plans import RunConfig
 from jaxworm.io.store import ChunkStore
 from jaxworm.parallel.workers import ChunkPlan, WorkerPool, available_cores  # noqa: F401  (re-exported)
 from jaxworm.physics import factors as fct
-from jaxworm.physics import limits
+from jaxworm.physics import geometry, limits
 from jaxworm.physics.design import Design
 from jaxworm.physics.model import direction_weight
 
@@ -127,11 +127,23 @@ def case_designs(cases: Sequence[Case], base: Design | None = None,
     envelopes = [envelope] * n if isinstance(envelope, str) else list(envelope)
     if len(envelopes) != n:
         raise ValueError(f"{len(envelopes)} envelopes for {n} cases")
+    for env in set(envelopes):
+        fct.check_envelope(env)
+    # each case's scaled fields as fct.apply_factors computes them (Python floats, case by case), then the
+    # envelope of every growing case at once: grow_envelope only adds, multiplies and takes maxima, one
+    # operation at a time, so the batch is the cases' own designs bit for bit (tests/test_sweep.py)
     leaves = {f.name: np.full(n, float(getattr(base, f.name))) for f in dataclasses.fields(Design)}
+    grow = np.zeros(n, bool)
     for i, (case, env) in enumerate(zip(cases, envelopes, strict=True)):
-        d = fct.apply_factors(base, dict(case.factors), case.material, env)
+        changes, scaled = fct.factor_changes(base, dict(case.factors), case.material)
+        for name, value in changes.items():
+            leaves[name][i] = float(value)
+        grow[i] = env == "grow" and scaled
+    if np.any(grow):
+        idx = np.flatnonzero(grow)
+        grown = geometry.grow_envelope(base, Design(**{k: v[idx] for k, v in leaves.items()}))
         for f in dataclasses.fields(Design):
-            leaves[f.name][i] = float(getattr(d, f.name))
+            leaves[f.name][idx] = np.asarray(getattr(grown, f.name), float)
     return Design(**leaves)
 
 
