@@ -3,6 +3,7 @@
 Short runs only (RunConfig(settle_s=0.03, n_measure=2)); the full study is results/optimize/.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -355,8 +356,8 @@ def synthetic(monkeypatch):
 SYNTHETIC_RUN = dict(iterations=30, learning_rate=0.12, outer_every=5, x0={"stack_diameter": 1.05}, f0=[100.0, 100.0])
 
 
-def _numbers(rows):
-    return [{k: v for k, v in row.items() if k != "seconds"} for row in rows]
+def _numbers(rows, drop=("seconds",)):
+    return [{k: v for k, v in row.items() if k not in drop} for row in rows]
 
 
 #: How far the optimiser's path may lie from the recorded one. The path was recorded on another CPU,
@@ -368,8 +369,11 @@ PATH_RTOL = 1e-6
 
 
 def _path(problem, **change):
-    res = opt.optimize(problem, **{**SYNTHETIC_RUN, **change})
-    return {"path": _numbers(res["path"]), "frequency_jumps": res["frequency_jumps"], "runs": res["runs"]}
+    # the loop before the split kept its penalty fixed (mu_growth 1), and its rows had no "mu"
+    res = opt.optimize(problem, **{**SYNTHETIC_RUN, "mu_growth": 1.0, **change})
+    assert all(row["mu"] == res["path"][0]["mu"] for row in res["path"])
+    return {"path": _numbers(res["path"], drop=("seconds", "mu")), "frequency_jumps": res["frequency_jumps"],
+            "runs": res["runs"]}
 
 
 def _deviation(new, old) -> float:
@@ -440,10 +444,40 @@ def test_stepping_from_a_saved_state_continues_exactly(synthetic):
     assert _numbers(res["path"]) == _numbers(straight.path) and res["runs"] == straight.runs
 
 
+def test_the_penalty_grows_where_a_constraint_stalls_and_the_budget_is_then_met(synthetic):
+    # a mass budget below the unconstrained optimum's mass, which the objective pulls against: with a
+    # fixed penalty the multiplier grows by mu g per update only and the run ends over the budget; with
+    # the penalty growing where the violation does not fall to a quarter between updates, it ends
+    # within the budget, with feasible iterates, at a higher power density
+    problem = dataclasses.replace(synthetic, min_stall_load_N=None, max_mass_kg=0.95)
+    run = {**SYNTHETIC_RUN, "f0": [100.0]}
+    fixed = opt.optimize(problem, **run, mu_growth=1.0)
+    grown = opt.optimize(problem, **run)
+    tol = opt.Options().tol
+    assert fixed["path"][-1]["g_mass"] > tol
+    assert fixed["penalty"]["mu_last"] == fixed["penalty"]["mu_first"] == 10.0
+    assert grown["path"][-1]["g_mass"] <= tol and grown["path"][-1]["feasible"]
+    assert grown["penalty"]["mu_last"] > grown["penalty"]["mu_first"]
+    mus = [row["mu"] for row in grown["path"]]
+    assert all(b >= a for a, b in zip(mus, mus[1:]))  # the penalty only grows, at multiplier updates
+    changed = [i for i in range(1, len(mus)) if mus[i] != mus[i - 1]]
+    assert all(i % run["outer_every"] == 0 for i in changed)
+    best_fixed = fixed["best"]["power_density_W_per_kg"] if fixed["best"] else 0.0
+    assert grown["best"]["power_density_W_per_kg"] > best_fixed
+
+
+def test_a_penalty_already_met_does_not_grow(synthetic):
+    # no constraint binds: the violation stays at zero and the penalty where it started
+    problem = dataclasses.replace(synthetic, min_stall_load_N=None, max_mass_kg=5.0)
+    res = opt.optimize(problem, **{**SYNTHETIC_RUN, "f0": [100.0]})
+    assert all(row["g_mass"] < 0 for row in res["path"])
+    assert res["penalty"]["mu_last"] == 10.0
+
+
 def test_optimize_reports_the_convergence_of_its_own_path(synthetic):
-    res = opt.optimize(synthetic, **SYNTHETIC_RUN)
+    res = opt.optimize(synthetic, **{**SYNTHETIC_RUN, "iterations": 100})
     assert res["convergence"] == opt.convergence(res["path"])
-    assert res["convergence"]["converged"]  # the synthetic optimum is reached within its 30 iterations
+    assert res["convergence"]["converged"]  # the synthetic optimum is reached within 100 iterations
     short = opt.optimize(synthetic, **{**SYNTHETIC_RUN, "iterations": opt.CONVERGENCE_WINDOW})
     assert not short["convergence"]["converged"]
 

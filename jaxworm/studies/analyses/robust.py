@@ -643,9 +643,10 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
     drawn dimensions say how well the prototype is known, not what a new design would be built to.
 
     Adam (optax) on the sigmoid-bounded variables, the augmented Lagrangian of
-    :mod:`jaxworm.studies.design.optimize` for the limits and the objective's own constraints (multipliers
-    updated every ``outer_every`` iterations, when each model's peak is also searched again at the
-    current design and its frequency moved where that is :data:`RESCAN_GAIN` faster). Each iteration's
+    :mod:`jaxworm.studies.design.optimize` for the limits and the objective's own constraints: the
+    multipliers are updated every ``outer_every`` iterations, the penalty grows where the worst violation
+    stalls (:func:`jaxworm.studies.design.optimize.grown_penalty`), and each model's peak is searched again
+    at the current design, its frequency moved where that is :data:`RESCAN_GAIN` faster. Each iteration's
     derivatives are central differences of the steady runs (:func:`jaxworm.studies.design.gradients.sensitivities`),
     every (design +- h, model) run in one batch. The frequencies start at each model's peak at ``x0``.
     A start that breaks a limit (a nominal optimum on the edge of a limit that some drawn model
@@ -709,6 +710,8 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
     n_phys = margins(x_start)[0].size
     lam_phys = np.zeros(n_phys)
     lam_user: np.ndarray | None = None
+    violation = math.inf  # the worst violation at the last multiplier update (the penalty grows where it stalls)
+    growth = opt.Options(tol=tol)
     path, feasible = [], []
     for it in range(iterations):
         t0 = time.perf_counter()
@@ -740,7 +743,8 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
         good = bool(np.isfinite(value)) and bool(np.all(marg > 0)) and all(g <= tol for _, g, _, _ in cons)
         row = {"iteration": it, **{n: float(v) for n, v in zip(names, x)}, "value": float(value),
                "objective": float(obj), "usable_models": int(ok.sum()), "feasible": good,
-               "min_margin": float(np.min(marg)), **{f"g_{name}": float(g) for name, g, _, _ in cons}, **extra,
+               "min_margin": float(np.min(marg)), "mu": float(mu), **{f"g_{name}": float(g) for name, g, _, _ in cons},
+               **extra,
                "frequencies_Hz": [float(v) for v in f], "seconds": time.perf_counter() - t0}
         path.append(row)
         if good:
@@ -757,8 +761,11 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
         if np.any(x_in != x_step):
             z[:k] = _logit((x_in - lo) / (hi - lo))
         if (it + 1) % outer_every == 0:
-            lam_user = np.maximum(0.0, lam_user + mu * np.array([g for _, g, _, _ in cons]))
+            gs = np.array([g for _, g, _, _ in cons])
+            lam_user = np.maximum(0.0, lam_user + mu * gs)
             lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
+            before, violation = violation, opt.worst_violation(gs, marg)
+            mu = opt.grown_penalty(mu, violation, before, growth)
             if rescan and it + 1 < iterations:
                 sx = _sigmoid(z[:k])
                 pk = peaks(lo + (hi - lo) * sx)

@@ -20,7 +20,13 @@ The problem, for one tube material (a category: :func:`optimize_all` enumerates 
   that *some* frequency f_s moves the screw at F_s, i.e. that the peak speed there is >= v_stall.
 * Constraints by an augmented Lagrangian: the penalty (max(0, lambda + mu g)^2 - lambda^2) / (2 mu)
   for every g <= 0 (each scaled to O(1)); the multipliers are updated every ``outer_every``
-  iterations, lambda <- max(0, lambda + mu g).
+  iterations, lambda <- max(0, lambda + mu g), and where the worst violation has not fallen to
+  ``progress`` of its value at the update before (and is above ``tol``), the penalty grows,
+  mu <- ``mu_growth`` mu (the classical rule: Bertsekas, *Constrained Optimization and Lagrange
+  Multiplier Methods*, 1982, section 2.2; Nocedal and Wright, *Numerical Optimization*, 2006,
+  section 17.3). With mu fixed, a constraint that the objective pulls against hard (a mass budget
+  below the unconstrained optimum's mass) is met only once lambda has grown to the objective's slope,
+  which at mu g per update can take longer than the run.
 * Settled runs only. The slowest start-up mode is the rotor relaxing on its coupler,
   tau = (dT/domega) / k_c (:func:`jaxworm.engine.plans.coupler_time_constant`; 0.084 s for the
   prototype, ~ xi^-4 in the coupler wire, ~ Du^7.5 in the stator). A run from rest of T_settle
@@ -267,10 +273,15 @@ class Options:
     rescan: bool = True
     tol: float = 1e-3  # constraint violation still counted as feasible
     rel_step: float = grd.DEFAULT_REL_STEP
+    progress: float = 0.25  # the worst violation must fall to this share between updates, else mu grows
+    mu_growth: float = 10.0
+    mu_max: float = 1e4
 
     def __post_init__(self):
         if self.iterations < 0 or self.outer_every < 1:
             raise ValueError("iterations must be >= 0 and outer_every >= 1")
+        if not 0.0 < self.progress < 1.0 or not self.mu_growth >= 1.0 or not self.mu_max > 0:
+            raise ValueError("progress must lie in (0, 1), mu_growth be >= 1 and mu_max > 0")
         if not self.learning_rate > 0 or not self.rel_step > 0:
             raise ValueError("the learning rate and the difference step must be > 0")
 
@@ -282,7 +293,8 @@ class State:
     The iterate is ``z``, the unbounded variables (factors, then one frequency per load: see
     :class:`_Vars`); ``adam`` is optax's state for it. The augmented Lagrangian carries its
     multipliers (``lam_user`` for the stall and mass constraints in that order, ``lam_phys`` for the
-    physical and settling margins) and the penalty ``mu``. ``pd_scale`` (the first iterate's power
+    physical and settling margins), the penalty ``mu`` and ``violation``, the worst constraint
+    violation at the last multiplier update (inf before the first). ``pd_scale`` (the first iterate's power
     density, which scales the objective to O(1)) is None until the first step. ``base`` is fixed by
     :func:`init`. A state is plain data: it pickles, and stepping a copy continues exactly.
     """
@@ -300,6 +312,7 @@ class State:
     best: dict | None = None  # the best feasible iterate so far (a row of the path)
     path: tuple[dict, ...] = ()  # one row per iteration
     jumps: tuple[dict, ...] = ()  # frequency rescans that moved a frequency
+    violation: float = math.inf  # the worst violation at the last multiplier update
     start: Mapping = dataclasses.field(default_factory=dict)  # how the start was chosen
 
 
@@ -433,7 +446,8 @@ def step(problem: Problem, state: State) -> State:
     row = {"iteration": it, **{n: float(v) for n, v in zip(names, x)}, "frequency_Hz": float(f[0]),
            "power_density_W_per_kg": pd, "mass_kg": mass, "objective": float(obj),
            "time_constant_margin": float(marg[-1]), "status": status, "feasible": feasible,
-           "grad_norm": float(np.linalg.norm(grad_z)), "seconds": time.perf_counter() - t0, **cons}
+           "grad_norm": float(np.linalg.norm(grad_z)), "mu": float(mu), "seconds": time.perf_counter() - t0,
+           **cons}
     if p.min_stall_load_N is not None:
         row["stall_frequency_Hz"] = float(f[1])
     best = s.best
@@ -448,10 +462,13 @@ def step(problem: Problem, state: State) -> State:
     upd, adam = _adam(o.learning_rate, o.iterations).update(jnp.asarray(grad_z), s.adam, jnp.asarray(z))
     z = np.array(optax.apply_updates(jnp.asarray(z), upd))
     jumps = list(s.jumps)
+    violation = s.violation
     if (it + 1) % o.outer_every == 0:
         gs = np.array(user_g) if user_g else np.zeros(0)
         lam_user = np.maximum(0.0, lam_user + mu * gs)
         lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
+        violation = worst_violation(gs, marg)
+        mu = grown_penalty(mu, violation, s.violation, o)
         if o.rescan and it + 1 < o.iterations:
             # speed against frequency can have more than one hill, and the gradient climbs the
             # nearest: rescan the coarse grid at the new design and jump to a clearly better one
@@ -467,8 +484,9 @@ def step(problem: Problem, state: State) -> State:
                     z[var.k + i] = var.z0(x_new, grid[j])[var.k]
                     jumps.append({"after_iteration": it, "load_N": loads[i], "from_Hz": float(f_now[i]),
                                   "to_Hz": float(grid[j]), "speed_gain": float(sp[i, j] / max(now, 1e-12))})
-    return dataclasses.replace(s, z=z, adam=adam, lam_user=lam_user, lam_phys=lam_phys, pd_scale=pd_scale,
-                               iteration=it + 1, runs=runs, best=best, path=(*s.path, row), jumps=tuple(jumps))
+    return dataclasses.replace(s, z=z, adam=adam, lam_user=lam_user, lam_phys=lam_phys, mu=mu, violation=violation,
+                               pd_scale=pd_scale, iteration=it + 1, runs=runs, best=best, path=(*s.path, row),
+                               jumps=tuple(jumps))
 
 
 def convergence(path, window: int = CONVERGENCE_WINDOW) -> dict:
@@ -503,6 +521,8 @@ def result(problem: Problem, state: State) -> dict:
     return {"problem": problem_dict(problem), "path": list(state.path), "best": state.best, "runs": state.runs,
             "frequency_jumps": list(state.jumps), "convergence": convergence(list(state.path)),
             "iterations": o.iterations, "learning_rate": o.learning_rate, "rel_step": o.rel_step,
+            "penalty": {"mu_first": state.path[0]["mu"] if state.path else state.mu, "mu_last": state.mu,
+                        "mu_growth": o.mu_growth, "progress": o.progress},
             "start": dict(state.start)}
 
 
@@ -510,7 +530,7 @@ def optimize(problem: Problem, *, iterations: int = DEFAULT_ITERATIONS, learning
              outer_every: int = 8, rescan: bool = True, tol: float = 1e-3, x0: Mapping[str, float] | None = None,
              f0: float | None = None,
              base: Design | None = None, rel_step: float = grd.DEFAULT_REL_STEP, screen: int = 0, seed: int = 0,
-             log: Callable[[dict], None] | None = None) -> dict:
+             mu_growth: float = Options.mu_growth, log: Callable[[dict], None] | None = None) -> dict:
     """Run the optimisation (see the module docstring) and return the path and the best iterate.
 
     :func:`init`, then ``iterations`` times :func:`step`. Every iteration costs one batch of
@@ -522,10 +542,11 @@ def optimize(problem: Problem, *, iterations: int = DEFAULT_ITERATIONS, learning
     per iteration), ``best`` (the best feasible iterate or None), ``runs`` (simulated runs in all,
     screening included), ``convergence`` (whether the best iterate still gained over the last
     iterations: a run that did stopped short of its optimum, and more ``iterations`` go further),
-    ``start`` and the problem's settings (:func:`result`).
+    ``start`` and the problem's settings (:func:`result`). ``mu`` is the first penalty, ``mu_growth``
+    its growth where the constraints stall (1: a fixed penalty; :class:`Options`).
     """
     options = Options(iterations=iterations, learning_rate=learning_rate, outer_every=outer_every, rescan=rescan,
-                      tol=tol, rel_step=rel_step)
+                      tol=tol, rel_step=rel_step, mu_growth=mu_growth)
     state = init(problem, x0, f0=f0, base=base, screen=screen, seed=seed, mu=mu, options=options)
     for _ in range(iterations):
         state = step(problem, state)
@@ -730,6 +751,20 @@ def scenario_margins(bases: Design, problem: Problem, x) -> tuple[np.ndarray, np
     worst = np.argmin(val, axis=0)
     cols = np.arange(val.shape[1])
     return val[worst, cols], jac[worst, cols]
+
+
+def worst_violation(user_g, margins) -> float:
+    """The largest violation among constraints g <= 0 and margins >= 0 (0 where every one holds)."""
+    return float(np.max(np.concatenate([np.ravel(user_g), -np.ravel(np.asarray(margins, float)), [0.0]])))
+
+
+def grown_penalty(mu: float, violation: float, previous: float, options: Options = Options()) -> float:
+    """The penalty after a multiplier update: ``mu`` times ``options.mu_growth`` (at most ``mu_max``) where the
+    worst violation is above ``options.tol`` and has not fallen to ``options.progress`` of ``previous``
+    (its value at the update before; inf at the first), else ``mu``."""
+    if violation > max(options.tol, options.progress * previous):
+        return min(mu * options.mu_growth, max(options.mu_max, mu))
+    return mu
 
 
 def penalty(g, lam, mu):
