@@ -243,9 +243,10 @@ def main(argv=None) -> int:
     if engine_rows:
         md += ["## As sweeps run it", "",
                "The same runs (the same step and equations, from rest, settled as long and measured over as many "
-               "periods) through the engine's queued kernel (`jaxworm.engine.batch.run_points`, 32 lanes) in one "
-               "pinned process per core, each half of the batch (`benchmarks/bench_kernel.py`'s workers); each run "
-               "is as long as its own frequency needs, so the comparison is per simulated second.", "",
+               f"periods) through the engine's queued kernel (`jaxworm.engine.batch.run_points`, {DEFAULT_BATCH} "
+               "lanes) in one pinned process per core, each half of the batch (`benchmarks/bench_kernel.py`'s "
+               "workers); each run is as long as its own frequency needs, so the comparison is per simulated "
+               "second.", "",
                mc.markdown_table(["batch", "run s", "s per sim", "s per simulated s", "sims/s", "sim-steps/s",
                                   "load avg"],
                                  [[r["batch"], mc.fmt(r["run_s"]), mc.fmt(r["per_sim_s"]), mc.fmt(r["per_simulated_s"]),

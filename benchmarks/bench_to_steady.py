@@ -16,7 +16,7 @@ method and not the reference's.
    1e-4, the setting ``benchmarks/bench_throughput.py`` finds at jaxworm's accuracy) over ``--taus``
    rotor-coupler time constants; its speed over the last ``n_measure`` periods is its steady speed
    v_inf (the difference of its last two windows is printed: the run's own residual).
-2. **The engine.** The default steady start (:func:`jaxworm.engine.batch.run_points`, 32 lanes
+2. **The engine.** The default steady start (:func:`jaxworm.engine.batch.run_points`, ``DEFAULT_BATCH`` lanes
    working through a queue) on a batch of the points repeated, in one pinned process per core
    (``benchmarks/bench_kernel.py``'s workers), median of ``--repeats`` timed calls, compile apart;
    each point's error e = |v - v_inf| / max(|v_inf|, 0.1 mm/s) (a point's value is the same alone or
@@ -206,9 +206,9 @@ def main(argv=None) -> int:
           "Both start from the same state (at rest, the couplers wound to stall torque) and integrate the same "
           "equations (k_se at the face load). The reference's steady speed v_inf is the last "
           f"{n_measure}-period window of a {taus:g}-time-constant run ({method} rtol {rtol:g}); the engine runs "
-          f"its default steady start, {sims} runs (the points repeated) in two pinned workers of 32 lanes, median "
-          f"of {args.repeats}, compile apart. Matched accuracy: the tolerance is the engine's largest error "
-          f"against v_inf ({tol:.2g}); the reference is timed over the fewest periods after which every "
+          f"its default steady start, {sims} runs (the points repeated) in two pinned workers of {DEFAULT_BATCH} "
+          f"lanes, median of {args.repeats}, compile apart. Matched accuracy: the tolerance is the engine's "
+          f"largest error against v_inf ({tol:.2g}); the reference is timed over the fewest periods after which every "
           f"{n_measure}-period window of its long run stays within it, run again from the start to exactly that "
           "length. Errors are relative to the speed or 0.1 mm/s, whichever is larger.", "",
           mc.markdown_table(["point", "v_inf mm/s", "long run residual", "engine mm/s", "engine error",

@@ -156,6 +156,24 @@ def test_lanes_working_through_a_queue_give_each_run_its_own_record():
             assert one[key][0] == queued[key][i], (i, key)
 
 
+def test_the_engines_lane_count_and_half_of_it_give_the_same_runs_bit_for_bit():
+    # a point's value must not depend on how many lanes a kernel call has (results made at one lane
+    # count stand for another): the same seven queued runs, steady starts at the sweeps' settings, in
+    # DEFAULT_BATCH lanes and in half as many (a vector width that is compiled separately)
+    cfg = RunConfig(n_measure=4, accel_periods=8)
+    cases = [Case.of({}), Case.of({"coupler_wire_diameter": 1.4}), Case.of({"stack_length": 1.3})] * 3
+    designs = case_designs(cases[:7])
+    loads = np.array([100.0, 300.0, 500.0, 700.0, 200.0, 400.0, 600.0])
+    freqs = np.array([300.0, 150.0, 210.0, 135.0, 250.0, 180.0, 300.0])
+    push = np.array([1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
+    full = engine.run_points(designs, push, loads, freqs, cfg, batch=engine.DEFAULT_BATCH)
+    half = engine.run_points(designs, push, loads, freqs, cfg, batch=engine.DEFAULT_BATCH // 2)
+    assert np.all(np.isfinite(full["speed_m_per_s"])) and np.ptp(full["speed_m_per_s"]) > 0.0
+    assert set(half) == set(full) and {"speed_m_per_s", "steadiness", "status", "n_steps"} <= set(full)
+    for key in full:
+        np.testing.assert_array_equal(half[key], full[key], err_msg=key)
+
+
 def test_a_queue_runs_only_its_first_n_items():
     cfg = RunConfig(n_measure=2, accel_periods=4)
     designs = case_designs([Case.of({})] * 4)

@@ -8,9 +8,10 @@ frequency through :func:`jaxworm.engine.peak.peak_over_frequency`, which calls i
   and its own plan in whole periods of its own frequency (:func:`jaxworm.engine.plans.plan_run`); a lane
   of a batch stops recording at its own length. The same point gives the same number, bit for bit,
   alone or in any batch of the same ``batch`` (lane count). Another lane count is another compiled
-  vector width, which rounds differently in the last bits, and the nuts' stick-slip can amplify that
-  (up to ~3e-4 relative in a run's speed between batches of 32 and 512); every command runs
-  :data:`DEFAULT_BATCH` lanes.
+  kernel: on a CPU 32, 64 and 128 lanes give the same rows bit for bit
+  (``results/benchmarks/lanes.md``; the tests check :data:`DEFAULT_BATCH` against half of it), but
+  that is measured, not promised: a GPU's far wider calls may round differently in the last bits,
+  which the nuts' stick-slip can amplify. Every command on a CPU runs :data:`DEFAULT_BATCH` lanes.
 * **Convergence is measured per run.** A steady start that does not bring the wind-ups' shift below
   its tolerance within its periods is ``not_steady``; for every run the steadiness ratio of the
   measuring window's two halves is scaled by the relaxation still to come on the design's time

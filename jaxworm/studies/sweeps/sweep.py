@@ -12,10 +12,10 @@ How the work is laid out:
   :mod:`jaxworm.engine.batch`); the step count is traced, so one compilation serves every chunk, whatever
   its designs, and a run's result depends on its own design and operating point only;
 * the points are ordered by their runs' cost and dealt, longest first, to chunks of at most
-  ``chunk_points`` points (512 by default: one kernel call), at least one chunk a worker, so that the
+  ``chunk_points`` points (:data:`DEFAULT_CHUNK_POINTS`: one kernel call), at least one chunk a worker, so that the
   chunks cost about the same and no worker idles while another computes two; each point's whole peak
   search runs in one lane of the engine's queue, and each kernel call gives ``batch`` lanes
-  (:data:`DEFAULT_BATCH`, 32 on a CPU) a queue of up to ``QUEUE_LANES * batch`` points
+  (:data:`DEFAULT_BATCH`, 64 on a CPU) a queue of up to ``QUEUE_LANES * batch`` points
   (:func:`jaxworm.engine.batch.run_items`), so memory stays bounded and each lane works through
   several points;
 * each chunk is a pure task, :func:`jaxworm.parallel.workers.compute_chunk` of the sweep's
