@@ -139,15 +139,20 @@ def test_every_lane_records_its_own_plan(prototype):
         assert steps % n == 0  # whole periods of its own frequency
 
 
+def _seven_runs():
+    """Seven runs of three designs at loads and frequencies that make their lengths differ."""
+    cases = [Case.of({}), Case.of({"coupler_wire_diameter": 1.4}), Case.of({"stack_length": 1.3})] * 3
+    loads = np.array([100.0, 300.0, 500.0, 700.0, 200.0, 400.0, 600.0])
+    freqs = np.array([300.0, 150.0, 210.0, 135.0, 250.0, 180.0, 300.0])
+    return case_designs(cases[:7]), loads, freqs
+
+
 def test_lanes_working_through_a_queue_give_each_run_its_own_record():
     # two lanes take seven runs of different lengths one after another (a lane that finishes takes
     # the next run at once); every run's record equals that of the same run alone in the same two
-    # lanes (the lane count is the compiled vector width: a different width rounds differently)
+    # lanes (another lane count is another compiled kernel: the test below compares two)
     cfg = RunConfig(n_measure=2, accel_periods=8)
-    cases = [Case.of({}), Case.of({"coupler_wire_diameter": 1.4}), Case.of({"stack_length": 1.3})] * 3
-    designs = case_designs(cases[:7])
-    loads = np.array([100.0, 300.0, 500.0, 700.0, 200.0, 400.0, 600.0])
-    freqs = np.array([300.0, 150.0, 210.0, 135.0, 250.0, 180.0, 300.0])
+    designs, loads, freqs = _seven_runs()
     queued = engine.run_points(designs, np.ones(7), loads, freqs, cfg, batch=2)
     assert len(set(queued["n_steps"])) > 3  # runs of different lengths, so lanes were refilled
     for i in range(7):
@@ -161,10 +166,7 @@ def test_the_engines_lane_count_and_half_of_it_give_the_same_runs_bit_for_bit():
     # count stand for another): the same seven queued runs, steady starts at the sweeps' settings, in
     # DEFAULT_BATCH lanes and in half as many (a vector width that is compiled separately)
     cfg = RunConfig(n_measure=4, accel_periods=8)
-    cases = [Case.of({}), Case.of({"coupler_wire_diameter": 1.4}), Case.of({"stack_length": 1.3})] * 3
-    designs = case_designs(cases[:7])
-    loads = np.array([100.0, 300.0, 500.0, 700.0, 200.0, 400.0, 600.0])
-    freqs = np.array([300.0, 150.0, 210.0, 135.0, 250.0, 180.0, 300.0])
+    designs, loads, freqs = _seven_runs()
     push = np.array([1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
     full = engine.run_points(designs, push, loads, freqs, cfg, batch=engine.DEFAULT_BATCH)
     half = engine.run_points(designs, push, loads, freqs, cfg, batch=engine.DEFAULT_BATCH // 2)
