@@ -51,6 +51,27 @@ def test_load_case():
     assert float(limits.structural_load_N(PROTOTYPE, 2000.0)) == 2000.0
 
 
+def test_the_push_force_sees_the_stack_base_as_the_model_does_wherever_the_fit_puts_the_compliance():
+    # the largest force the stack pushes with is its blocked force seen through what the stack's own law
+    # puts in series with the ceramic (the bond layers and the base contact, stack.equivalent_stiffness),
+    # as the model's top of the contact law is; by hand F_b / (1 + k_s (1 / k_i + c_base))
+    from jaxworm.studies.analyses.uncertainty import place_compliance
+
+    c_base = 1e-8
+    d = PROTOTYPE.replace(stack_base_compliance_m_per_N=c_base)
+    area = float(geometry.stack_area_m2(d))
+    f_b = float(d.stack_blocked_stress_Pa) * area
+    k_s = float(d.pzt_youngs_modulus_Pa) * area / float(d.stack_length_m)
+    k_i = float(d.bond_layer_stiffness_N_per_m + d.bond_layer_stiffening_per_m * d.stack_preload_N)
+    assert float(limits.stack_push_force_N(d)) == pytest.approx(f_b / (1.0 + k_s * (1.0 / k_i + c_base)), rel=1e-12)
+    # the uncertainty study moves a share of the fitted loop compliance from the bond layers to the base:
+    # the load the structure carries must not move with it
+    moved = place_compliance(PROTOTYPE, [0.5, 0.0, 0.0, 0.5])
+    assert float(moved.stack_base_compliance_m_per_N) > 0.0
+    assert float(limits.stack_push_force_N(moved)) == pytest.approx(float(limits.stack_push_force_N(PROTOTYPE)),
+                                                                    rel=1e-12)
+
+
 def test_model_limits():
     assert value("spring_index") == pytest.approx((14.0, 3.0))  # 14 mm coil on 1 mm wire
     assert ROWS["spring_index"]["margin"] == pytest.approx(11.0 / 3.0)

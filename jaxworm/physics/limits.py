@@ -26,9 +26,10 @@ Three kinds:
 Which load each strength limit sees (written down once, here). The structure between the stack and
 the load -- housing tube and casings, support plates, the screw-nut threads, the feed screw -- carries
 at most the larger of the operating load and the largest force the stack can push,
-F = max(F_load, F_eff), with F_eff = F_b k_i / (k_s + k_i) the stack's blocked force seen through its
-bond layers (:func:`stack_push_force_N`: the stack pushes a clamped nut with no more; it is the top of
-the contact law's range in :func:`jaxworm.physics.model.derive`, 1008 N for the prototype). The
+F = max(F_load, F_eff), with F_eff = F_b k_e / (k_s + k_e) the stack's blocked force seen through its
+bond layers and base contact, k_e in series (:func:`stack_push_force_N`: the stack pushes a clamped nut
+with no more; it is the top of the contact law's range in :func:`jaxworm.physics.model.derive`, 1008 N
+for the prototype). The
 ceramic's own blocked force F_b (3300 N) is not transmitted: the bond layers in series lower it (see
 :mod:`jaxworm.physics.stack`). The piezo stack carries its preload on top: P0 + F, against its
 datasheet's compressive capacity (which counts preload and external load). The coupler is wound to
@@ -126,17 +127,22 @@ MODEL_LIMITS = tuple(lim.name for lim in LIMITS if lim.kind == "model")
 # --- the load case ----------------------------------------------------------------------------------
 
 def stack_push_force_N(d: Design):
-    """F_eff (N): the largest force the stack pushes a clamped nut with, F_b k_i / (k_s + k_i).
+    """F_eff (N): the largest force the stack pushes a clamped nut with, F_b k_e / (k_s + k_e).
 
-    The ceramic (blocked force F_b = blocked stress x area, stiffness k_s = E A / L) in series with its
-    bond layers (k_i at the preload): the stack's blocked force seen through them, (k_se(0) - k_t) d0
-    of :func:`jaxworm.physics.stack.effective_blocked_force` with k_se(0) from the stack's own law.
+    The ceramic (blocked force F_b = blocked stress x area, stiffness k_s = E A / L) in series with what
+    the stack's own law puts in series with it (:func:`jaxworm.physics.stack.equivalent_stiffness`): the
+    bond layers (k_i at the preload) and the base contact (compliance c_b), k_e = k_i / (1 + k_i c_b).
+    The stack's blocked force seen through them is (k_se(0) - k_t) d0 of
+    :func:`jaxworm.physics.stack.effective_blocked_force`, the model's top of the contact law. Where
+    the fitted loop compliance sits between the bond layers and the base (the uncertainty study's
+    placements) does not change it; k_e is k_i bit for bit where c_b is 0 (the prototype).
     """
     area = geometry.stack_area_m2(d)
     f_b = d.stack_blocked_stress_Pa * area
     k_s = housing.bar_stiffness(d.pzt_youngs_modulus_Pa, area, d.stack_length_m)
     k_i = d.bond_layer_stiffness_N_per_m + d.bond_layer_stiffening_per_m * d.stack_preload_N
-    return f_b * k_i / (k_s + k_i)
+    k_e = k_i / (1.0 + k_i * d.stack_base_compliance_m_per_N)
+    return f_b * k_e / (k_s + k_e)
 
 
 def structural_load_N(d: Design, load_N=0.0):
