@@ -9,10 +9,9 @@ DEFAULT_GRID_HZ = (50.0, 72.0, 103.0, 147.0, 210.0, 300.0)
 DEFAULT_REFINE_POINTS = 8
 #: Starts a run can take.
 STARTS = ("steady", "rest")
-#: Lanes per kernel call on a CPU (:data:`jaxworm.engine.batch.DEFAULT_BATCH`): the time loop's fixed cost
-#: per step (its loop test, the period-end branch) is shared by more lanes as they grow, and a call of
-#: QUEUE_LANES items a lane waits longer for its slowest lane; 64 lanes do the sweeps' peak searches 1.35 x
-#: as fast as 32 and 1.1 x as fast as 128, the rows bit for bit the same (``results/benchmarks/lanes.md``).
+#: Lanes per kernel call on a CPU (:data:`jaxworm.engine.batch.DEFAULT_BATCH`), chosen by measurement: 64
+#: lanes do the sweeps' peak searches 1.35 x as fast as 32 and 1.1 x as fast as 128, each lane with the
+#: same number of points and the rows bit for bit the same (``results/benchmarks/lanes.md``).
 DEFAULT_BATCH = 64
 #: Items queued per kernel call, in lanes (:data:`jaxworm.engine.batch.QUEUE_LANES`): when a call's queue
 #: is empty its lanes that are done step on unrecorded until its slowest item ends, so a longer queue
