@@ -60,9 +60,11 @@ def test_a_budget_names_the_option_that_raises_its_limit():
         b.check()  # how long the refused work would take, at a long sweep's measured rate
     # a sweep's estimate bounds its steps; the time quoted is what its climb is expected to take
     sweep = budget.Budget("sweep", 10, 8.7e10, 1e6, 1e6, expected_steps=8.7e10 * budget.CLIMB_STEP_SHARE)
-    with pytest.raises(budget.BudgetExceeded, match="8.7e.10 integration steps.*~36 min at"):
+    quoted = budget.minutes_text(8.7e10 * budget.CLIMB_STEP_SHARE / budget.TWO_CORE_STEPS_PER_S / 60)
+    with pytest.raises(budget.BudgetExceeded, match=f"8.7e.10 integration steps.*~{quoted} at"):
         sweep.check()
-    assert budget.combine("c", sweep, b).expected_minutes == pytest.approx((0.7 * 8.7e10 + 3e10) / 2.8e7 / 60)
+    expected = (budget.CLIMB_STEP_SHARE * 8.7e10 + 3e10) / budget.TWO_CORE_STEPS_PER_S / 60
+    assert budget.combine("c", sweep, b).expected_minutes == pytest.approx(expected)
     assert budget.minutes_text(0.5) == "30 s" and budget.minutes_text(150) == "2.5 h"
     assert b.check(max_steps=4e10) is b
     with pytest.raises(budget.BudgetExceeded, match="--max-run-steps"):

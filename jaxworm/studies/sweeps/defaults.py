@@ -10,10 +10,10 @@ from jaxworm.engine.defaults import DEFAULT_GRID_HZ, DEFAULT_REFINE_POINTS
 # --- what a request may cost (jaxworm.studies.sweeps.budget) -------------------------------------------------
 
 #: Simulated steps per second of a long sweep on two pinned cores, what the time a message quotes is
-#: computed with: the full grid9 simulated 5.93e10 steps in 2066 s, 2.87e7/s (the provenance of
+#: computed with: the full grid9 simulated 2.20e10 steps in 507 s, 4.34e7/s (the provenance of
 #: results/grid9/grid9.parquet); a short study, whose start-up weighs more, runs slower
-#: (results/benchmarks/study.md: 1.69e7/s).
-TWO_CORE_STEPS_PER_S = 2.8e7
+#: (results/benchmarks/study.md: 1.47e8 steps in 19 s with its kernels cached, 7.7e6/s).
+TWO_CORE_STEPS_PER_S = 4.3e7
 #: The share of a sweep's estimated steps it takes: the estimate runs every coarse frequency of each
 #: point, the peak search's climb leaves out those far from its peak (the full grid9 simulated 5.93e10
 #: of its estimated 8.71e10 steps, 0.68: the provenance of results/grid9/grid9.parquet).
