@@ -762,10 +762,8 @@ def search(problem, models: Sequence[Design], objective: Objective, x0: Mapping[
             z[:k] = _logit((x_in - lo) / (hi - lo))
         if (it + 1) % outer_every == 0:
             gs = np.array([g for _, g, _, _ in cons])
-            lam_user = np.maximum(0.0, lam_user + mu * gs)
-            lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
-            before, violation = violation, opt.worst_violation(gs, marg)
-            mu = opt.grown_penalty(mu, violation, before, growth)
+            lam_user, lam_phys, mu, violation = opt.multiplier_update(lam_user, lam_phys, gs, marg, mu, violation,
+                                                                      growth)
             if rescan and it + 1 < iterations:
                 sx = _sigmoid(z[:k])
                 pk = peaks(lo + (hi - lo) * sx)

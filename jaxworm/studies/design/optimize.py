@@ -465,10 +465,7 @@ def step(problem: Problem, state: State) -> State:
     violation = s.violation
     if (it + 1) % o.outer_every == 0:
         gs = np.array(user_g) if user_g else np.zeros(0)
-        lam_user = np.maximum(0.0, lam_user + mu * gs)
-        lam_phys = np.maximum(0.0, lam_phys + mu * (-marg))
-        violation = worst_violation(gs, marg)
-        mu = grown_penalty(mu, violation, s.violation, o)
+        lam_user, lam_phys, mu, violation = multiplier_update(lam_user, lam_phys, gs, marg, mu, s.violation, o)
         if o.rescan and it + 1 < o.iterations:
             # speed against frequency can have more than one hill, and the gradient climbs the
             # nearest: rescan the coarse grid at the new design and jump to a clearly better one
@@ -765,6 +762,18 @@ def grown_penalty(mu: float, violation: float, previous: float, options: Options
     if violation > max(options.tol, options.progress * previous):
         return min(mu * options.mu_growth, max(options.mu_max, mu))
     return mu
+
+
+def multiplier_update(lam_user, lam_phys, user_g, margins, mu: float, previous: float,
+                      options: Options = Options()):
+    """One outer update of the augmented Lagrangian: the multipliers of the constraints g <= 0 and of the
+    margins >= 0, lambda <- max(0, lambda + mu g), then the penalty (:func:`grown_penalty`, against
+    ``previous``, the worst violation at the update before). Returns ``(lam_user, lam_phys, mu,
+    violation)``, the last the worst violation now."""
+    lam_user = np.maximum(0.0, lam_user + mu * np.asarray(user_g, float))
+    lam_phys = np.maximum(0.0, lam_phys + mu * (-np.asarray(margins, float)))
+    violation = worst_violation(user_g, margins)
+    return lam_user, lam_phys, grown_penalty(mu, violation, previous, options), violation
 
 
 def penalty(g, lam, mu):
